@@ -213,6 +213,9 @@ def reproduce(
         "--duration", help="Flight time, s (default: the paper's).")] = None,
     particles: Annotated[int | None, typer.Option(
         "--particles", help="Particles per filter (default: the paper's).")] = None,
+    overrides: Annotated[list[str] | None, typer.Option(
+        "--set", help="KEY=VALUE override of every case (TOML value), repeatable; the "
+        "case's own settings win.")] = None,
     seed: RootSeedOpt = 0,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
@@ -247,7 +250,7 @@ def reproduce(
             bar.update(tasks[label], completed=state.done, failed=state.failed)
 
         result = run_study(study, trials, out, seed, backend, duration_s=duration,
-                           particles=particles, progress=show)
+                           particles=particles, progress=show, overrides=overrides or ())
     done = sum(s["trials_done"] for s in result.summaries.values())
     failed = sum(s["trials_failed"] for s in result.summaries.values())
     typer.echo(f"{name}: {len(result.batches)} cases, {result.ran} trials run; {done} done, "

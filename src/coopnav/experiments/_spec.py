@@ -80,26 +80,29 @@ def get_study(name: str) -> Study:
 
 
 def case_overrides(overrides: Sequence[str], duration_s: float | None = None,
-                   particles: int | None = None) -> list[str]:
-    """A case's overrides followed by the study-wide duration and particle count, if given."""
+                   particles: int | None = None, common: Sequence[str] = ()) -> list[str]:
+    """The study-wide ``common`` overrides, then the case's (they win), then the study-wide
+    duration and particle count, if given."""
     extra = []
     if duration_s is not None:
         extra.append(f"scenario.duration_s={float(duration_s)!r}")
     if particles is not None:
         extra.append(f"filter.particles={int(particles)}")
-    return [*overrides, *extra]
+    return [*common, *overrides, *extra]
 
 
 def run_study(study: Study, trials: int, out_dir: Path, seed: int = 0,
               backend: Backend | None = None, duration_s: float | None = None,
               particles: int | None = None,
               progress: Callable[[str, BatchProgress], None] | None = None,
-              cases: Sequence[str] | None = None) -> StudyResult:
+              cases: Sequence[str] | None = None,
+              overrides: Sequence[str] = ()) -> StudyResult:
     """Fly ``trials`` trials of every case of ``study`` into ``out_dir/<case label>/`` and
     write the study's report into ``out_dir``.
 
-    ``cases`` restricts the run to those case labels (all by default); ``progress`` is called
-    with the case label and the batch's :class:`BatchProgress`.
+    ``cases`` restricts the run to those case labels (all by default); ``overrides`` are
+    ``KEY=VALUE`` settings applied to every case before its own; ``progress`` is called with the
+    case label and the batch's :class:`BatchProgress`.
 
     Raises
     ------
@@ -119,11 +122,11 @@ def run_study(study: Study, trials: int, out_dir: Path, seed: int = 0,
         raise CoopnavError(f"--out {out_dir}: exists and is not a folder")
     out_dir.mkdir(parents=True, exist_ok=True)
     batches: dict[str, BatchResult] = {}
-    for label, overrides in study.cases:
+    for label, case_sets in study.cases:
         if label not in chosen:
             continue
         config = resolve_config(None, BASE_PRESET,
-                                case_overrides(overrides, duration_s, particles))
+                                case_overrides(case_sets, duration_s, particles, overrides))
         report = None if progress is None else _case_progress(progress, label)
         batches[label] = run_batch(config, trials, out_dir / label, seed, backend, report)
     result = StudyResult(out_dir, batches)
