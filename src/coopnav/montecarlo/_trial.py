@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -46,8 +47,14 @@ def config_sha256(config: Config) -> str:
 
 
 def limit_numba_threads() -> None:
-    """One numba thread in this worker: the pool's processes share the cores already."""
-    os.environ["NUMBA_NUM_THREADS"] = "1"
+    """One numba thread in this worker: the pool's processes share the cores already.
+
+    ``NUMBA_NUM_THREADS`` is set only while numba is not imported yet: once it is, numba
+    rereads the variable at every compilation and refuses a value other than the one its
+    thread pool started with, so a later change fails every cold compile.
+    """
+    if "numba" not in sys.modules:
+        os.environ["NUMBA_NUM_THREADS"] = "1"
     import numba
 
     numba.set_num_threads(1)
