@@ -1,5 +1,8 @@
 """Helpers for tests that run the command line as a user does."""
 
+import sys
+from unittest.mock import patch
+
 from typer.testing import CliRunner, Result
 
 from coopnav.cli import app
@@ -8,8 +11,11 @@ runner = CliRunner()
 
 
 def run(*args: object) -> Result:
-    """Invoke ``coopnav ARGS...`` in-process."""
-    return runner.invoke(app, [str(a) for a in args])
+    """Invoke ``coopnav ARGS...`` in-process, with ``sys.argv`` as the shell would set it
+    (the commands record their own command line)."""
+    argv = [str(a) for a in args]
+    with patch.object(sys, "argv", ["coopnav", *argv]):
+        return runner.invoke(app, argv)
 
 
 def assert_user_error(result: Result, *fragments: str) -> None:

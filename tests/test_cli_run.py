@@ -146,7 +146,7 @@ def test_output_switches_leave_out_the_time_series_and_plots(tmp_path):
                  "scenario.n_uavs=2", "--set", "output.timeseries=false", "--set",
                  "output.plots=false")
     assert result.exit_code == 0, result.output
-    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "history.jsonl", "summary.json"]
 
 
 @pytest.mark.parametrize(("args", "fragments"), [

@@ -94,12 +94,14 @@ def run(
 
     from coopnav.config import resolve_config
     from coopnav.metrics import summarize
+    from coopnav.provenance import Invocation
     from coopnav.results import write_run
     from coopnav.simulation import run_trial
     from coopnav.world import load_navigation_map
 
     if out.exists() and not out.is_dir():
         raise CoopnavError(f"--out {out}: exists and is not a folder")
+    invocation = Invocation()
     if preset is None and config_file is None:
         preset = "demo"
     if animate:
@@ -113,6 +115,7 @@ def run(
                            progress=lambda k, n: bar.update(task, completed=k, total=n))
     summary = summarize(record)
     written = write_run(record, summary, navigation_map, out)
+    invocation.record(out, seed=seed)
     shown = {k: v for k, v in summary.items() if k not in ("config", "error_reported_at")}
     _print_table(shown)
     typer.echo(f"outputs in {out}/: {', '.join(p.name for p in written)}")
@@ -170,15 +173,22 @@ def mc(
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     cluster: ClusterOpt = None,
+    timeseries: Annotated[bool, typer.Option(
+        "--timeseries", help="Also write each trial's time series as "
+        "OUT/timeseries/trial-NNNNNN.nc, for the trials flown in this call (the workers write "
+        "them: on a Dask cluster OUT must be on a filesystem every worker sees).")] = False,
 ) -> None:
     """Fly a Monte Carlo batch; write trials.parquet (one row per trial) and summary.json.
 
-    A rerun with the same --out, config and seed resumes: finished trials are skipped.
+    A rerun with the same --out, config and seed resumes: finished trials are skipped, with
+    or without --timeseries.
     """
 
     from coopnav.config import resolve_config
     from coopnav.montecarlo import BatchProgress, run_batch
+    from coopnav.provenance import Invocation
 
+    invocation = Invocation()
     if preset is None and config_file is None:
         preset = "demo"
     config = resolve_config(config_file, preset, overrides)
@@ -189,7 +199,9 @@ def mc(
         def show(state: BatchProgress) -> None:
             bar.update(task, completed=state.done, failed=state.failed)
 
-        result = run_batch(config, trials, out, seed, backend, progress=show)
+        result = run_batch(config, trials, out, seed, backend, progress=show,
+                           timeseries=timeseries)
+    invocation.record(out, trials=trials, ran=result.ran, backend=backend.describe())
     summary = result.summary
     typer.echo(f"{result.ran} trials run, {result.skipped} on disk already; "
                f"{summary['trials_done']} done, {summary['trials_failed']} failed in {out}/")
@@ -203,11 +215,13 @@ def mc(
 @app.command("reproduce")
 @user_errors
 def reproduce(
-    name: Annotated[str | None, typer.Argument(help="Study name (see --list).")] = None,
+    name: Annotated[str | None, typer.Argument(
+        help="Study name (see --list), or 'all' for every study.")] = None,
     list_studies: Annotated[bool, typer.Option(
         "--list", help="Print the study names with their descriptions.")] = False,
     out: Annotated[Path | None, typer.Option(
-        "--out", help="Folder of the study: one batch folder per case (resumed), tables.")] = None,
+        "--out", help="Folder of the study: one batch folder per case (resumed), tables, "
+        "figures; with 'all', one such folder per study.")] = None,
     trials: Annotated[int, typer.Option("--trials", help="Trials per case (paper: 200).")] = 200,
     duration: Annotated[float | None, typer.Option(
         "--duration", help="Flight time, s (default: the paper's).")] = None,
@@ -216,47 +230,107 @@ def reproduce(
     overrides: Annotated[list[str] | None, typer.Option(
         "--set", help="KEY=VALUE override of every case (TOML value), repeatable; the "
         "case's own settings win.")] = None,
+    cases: Annotated[list[str] | None, typer.Option(
+        "--case", help="Run only this case label (see the study's table), repeatable; "
+        "default: every case.")] = None,
     seed: RootSeedOpt = 0,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     cluster: ClusterOpt = None,
 ) -> None:
-    """Reproduce one of the paper's studies; write each case's batch and table.md/table.csv.
+    """Reproduce the paper's studies; write each case's batch, table.md/table.csv and figures.
 
     A rerun with the same --out resumes every case: finished trials are skipped.
     """
 
-    from coopnav.experiments import STUDIES, get_study, run_study
+    from coopnav.experiments import ALL, STUDIES, get_study, run_study
     from coopnav.montecarlo import BatchProgress
+    from coopnav.provenance import Invocation
 
+    invocation = Invocation()
     if list_studies:
         width = max(map(len, STUDIES))
         for study_name, known in STUDIES.items():
             typer.echo(f"{study_name:<{width}}  {known.description}")
+        typer.echo(f"{ALL:<{width}}  every study above, each in its own folder under --out")
         return
     if name is None:
-        raise CoopnavError(f"name a study; studies: {', '.join(STUDIES)}")
-    study = get_study(name)
+        raise CoopnavError(f"name a study; studies: {', '.join(STUDIES)}, {ALL}")
+    studies = list(STUDIES.values()) if name == ALL else [get_study(name)]
+    if name == ALL and cases:
+        raise CoopnavError("--case names a case of one study; it cannot go with 'all'")
     if out is None:
         raise CoopnavError("--out DIR is required")
-    backend = _backend(workers, scheduler, cluster)
-    with _trials_bar() as bar:
-        tasks: dict[str, Any] = {}
+    if out.exists() and not out.is_dir():
+        raise CoopnavError(f"--out {out}: exists and is not a folder")
+    from coopnav.montecarlo import dask_session
 
-        def show(label: str, state: BatchProgress) -> None:
-            if label not in tasks:
-                tasks[label] = bar.add_task(f"{name} {label} ({backend.describe()})",
-                                            total=state.total, failed=0)
-            bar.update(tasks[label], completed=state.done, failed=state.failed)
+    ran = 0
+    tasks: dict[tuple[str, str], Any] = {}
+    with _trials_bar() as bar, dask_session(_backend(workers, scheduler, cluster)) as backend:
+        for study in studies:
 
-        result = run_study(study, trials, out, seed, backend, duration_s=duration,
-                           particles=particles, progress=show, overrides=overrides or ())
-    done = sum(s["trials_done"] for s in result.summaries.values())
-    failed = sum(s["trials_failed"] for s in result.summaries.values())
-    typer.echo(f"{name}: {len(result.batches)} cases, {result.ran} trials run; {done} done, "
-               f"{failed} failed in {out}/")
-    for path in result.written:
+            def show(label: str, state: BatchProgress, study_name: str = study.name) -> None:
+                key = (study_name, label)
+                if key not in tasks:
+                    tasks[key] = bar.add_task(f"{study_name} {label} ({backend.describe()})",
+                                              total=state.total, failed=0)
+                bar.update(tasks[key], completed=state.done, failed=state.failed)
+
+            folder = out / study.name if name == ALL else out
+            result = run_study(study, trials, folder, seed, backend, duration_s=duration,
+                               particles=particles, progress=show, overrides=overrides or (),
+                               cases=cases or None)
+            ran += result.ran
+            done = sum(s["trials_done"] for s in result.summaries.values())
+            failed = sum(s["trials_failed"] for s in result.summaries.values())
+            typer.echo(f"{study.name}: {len(result.batches)} cases, {result.ran} trials run; "
+                       f"{done} done, {failed} failed in {folder}/")
+            for path in result.written:
+                typer.echo(f"wrote {path}")
+            invocation.record(folder, trials=trials, ran=result.ran,
+                              backend=backend.describe())
+    if name == ALL:
+        invocation.record(out, trials=trials, ran=ran, backend=backend.describe())
+
+
+@app.command("report")
+@user_errors
+def report(
+    folder: Annotated[Path, typer.Argument(
+        metavar="DIR", help="Folder written by coopnav run, mc or reproduce.")],
+) -> None:
+    """Write DIR/report.html (self-contained) and DIR/report.md: the config, tables, figures,
+    comparison with the paper, time taken and the command that repeats the folder."""
+    from coopnav.report import write_report
+
+    for path in write_report(folder):
         typer.echo(f"wrote {path}")
+
+
+@app.command("bench")
+@user_errors
+def bench(
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="The reduced set for CI, under a minute; targets not judged.")] = False,
+    out: Annotated[Path | None, typer.Option("--out", help="Also write the JSON here.")] = None,
+    only: Annotated[str | None, typer.Option(
+        "--only", help="Comma list of parts: kernel, interp, filter, ekf, trials, mc, "
+        "startup (default: all).")] = None,
+) -> None:
+    """Measure the kernels, filter steps, trials, Monte Carlo throughput and start-up, each
+    against a reference of the same run; report the targets met (progress on stderr)."""
+    from coopnav.atomic import write_text
+    from coopnav.bench import format_table, parse_parts, run_bench
+
+    out_path = None if out is None else _output_path(out, (".json",))
+    result = run_bench(quick=quick, parts=parse_parts(only),
+                       log=lambda line: typer.echo(line, err=True))
+    text = json.dumps(result, indent=2)
+    if out_path is not None:
+        write_text(out_path, text + "\n")
+    typer.echo(text if as_json else format_table(result))
 
 
 PathArg = Annotated[Path | None, typer.Argument(

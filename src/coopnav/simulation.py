@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from coopnav.comms import CommsNetwork, Schedule, make_entries, make_schedule
 from coopnav.config import Config
@@ -105,7 +106,17 @@ def run_trial(config: Config, seed: int | np.random.SeedSequence,
     reckoning, the baseline) propagate. Every radio step the scheduled pairs range, every
     magnetometer step the UAVs sample the truth map, and the estimator receives both.
     ``progress(k, K)`` is called every :data:`PROGRESS_EVERY` steps.
+
+    BLAS runs on one thread meanwhile: the filters' matrices (3N x 3N) are too small for
+    threads to pay, and BLAS threads compete with numba's for the cores (at N = 64 they made
+    the trial five times slower).
     """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fly(config, seed, navigation_map, progress)
+
+
+def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: MagneticMap,
+         progress: Callable[[int, int], None] | None) -> TrialRecord:
     started = time.perf_counter()
     # First: a map smaller than the flight is a user error, before any array is sized by it.
     world = build_world(config, navigation_map, stream(seed, "map_error"))

@@ -3,6 +3,7 @@
 import numba
 import numpy as np
 import pytest
+from scipy import stats
 
 from coopnav.estimation import kernels, reference
 from coopnav.maps import synthetic_map
@@ -94,21 +95,77 @@ def _odometry(rng, k_samples):
     return speed, yaw_rate
 
 
+KEY = np.uint64(0x0123456789ABCDEF)
+
+
 @pytest.mark.parametrize("with_gamma", [True, False])
 def test_propagate_matches_reference(with_gamma):
     rng = np.random.default_rng(8)
     state = [rng.normal(1e4, 300, M), rng.normal(5e3, 300, M), rng.normal(0, 0.1, M),
              rng.normal(0, 0.01, M)]
     speed, yaw_rate = _odometry(rng, 2)
-    noise = rng.standard_normal((4 + int(with_gamma), M))
-    args = (speed, yaw_rate, 0.1, noise, 3.0, 1e-3, 2e-5)
-    expected = reference.propagate(*state, *args)
+    noise = np.empty((5, M))
+    kernels.standard_normals(KEY, noise)
+    noise = noise[: 4 + int(with_gamma)]
+    expected = reference.propagate(*state, speed, yaw_rate, 0.1, noise, 3.0, 1e-3, 2e-5)
     got = [a.copy() for a in state]
-    kernels.propagate(*got, *args)
+    kernels.propagate(*got, speed, yaw_rate, 0.1, KEY, 3.0, 1e-3, 2e-5, with_gamma)
     for g, e in zip(got, expected, strict=True):
         np.testing.assert_allclose(g, e, rtol=RTOL, atol=0)
     if not with_gamma:
         np.testing.assert_array_equal(got[3], state[3])
+
+
+@pytest.mark.parametrize("rows", [1, 5])
+def test_counter_normals_match_the_plain_python_stream(rows):
+    # 1500 draws: the wedge (about 1 % of draws) and the tail are both met.
+    out = np.empty((rows, 1500 // rows))
+    kernels.standard_normals(KEY, out)
+    expected = reference.standard_normals(int(KEY), rows, 1500 // rows)
+    np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-15)
+
+
+def test_ziggurat_layers_have_equal_areas():
+    x, f = kernels.ZIGGURAT_X, kernels.ZIGGURAT_F
+    areas = x[1:-1] * (f[2:] - f[1:-1])
+    v = x[0] * f[1]
+    np.testing.assert_allclose(areas, v, rtol=1e-6)
+    # The base layer is the rectangle under f(r) plus the tail beyond r.
+    tail = np.sqrt(2 * np.pi) * stats.norm.sf(x[1])
+    assert v == pytest.approx(x[1] * f[1] + tail, rel=1e-9)
+    # Together the layers cover the half-normal's area sqrt(pi / 2), with little to spare.
+    assert np.sqrt(np.pi / 2) < 128 * v < 1.02 * np.sqrt(np.pi / 2)
+
+
+def test_counter_normals_have_normal_tails():
+    out = np.empty((1, 2_000_000))
+    kernels.standard_normals(KEY, out)
+    # P(|z| > 3.4426) = 5.76e-4 and P(|z| > 4) = 6.3e-5: counts within 5 sigma of Poisson.
+    for edge in (kernels.ZIGGURAT_R, 4.0):
+        expected = out.size * 2 * stats.norm.sf(edge)
+        assert abs(np.sum(np.abs(out) > edge) - expected) < 5 * np.sqrt(expected)
+
+
+def test_counter_normals_are_standard_normal_and_uncorrelated():
+    out = np.empty((6, 100_000))
+    kernels.standard_normals(KEY, out)
+    draws = out.ravel()
+    # Kolmogorov-Smirnov against N(0, 1): at 6e5 draws a wrong distribution fails at once.
+    assert stats.kstest(draws, "norm").pvalue > 1e-3
+    assert abs(draws.mean()) < 5 / np.sqrt(draws.size)
+    assert abs(draws.var() - 1) < 5 * np.sqrt(2 / draws.size)
+    # Rows (a pair's two components, and neighbouring pairs) and neighbouring particles.
+    correlations = np.corrcoef(out)[np.triu_indices(6, 1)]
+    assert np.abs(correlations).max() < 5 / np.sqrt(out.shape[1])
+    lagged = np.corrcoef(out[0, :-1], out[0, 1:])[0, 1]
+    assert abs(lagged) < 5 / np.sqrt(out.shape[1])
+
+
+def test_counter_normals_differ_between_keys():
+    a, b = np.empty((2, 1000)), np.empty((2, 1000))
+    kernels.standard_normals(KEY, a)
+    kernels.standard_normals(KEY + np.uint64(1), b)
+    assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 0.1
 
 
 @pytest.fixture
@@ -130,7 +187,7 @@ def test_kernels_are_bit_identical_across_thread_counts(cloud, grid, restore_thr
         for _ in range(5):
             speed, yaw_rate = _odometry(rng, 2)
             kernels.propagate(px, py, heading, pgamma, speed, yaw_rate, 0.1,
-                              rng.standard_normal((5, M)), 3.0, 1e-3, 2e-5)
+                              rng.integers(2**64, dtype=np.uint64), 3.0, 1e-3, 2e-5, True)
         out = np.empty(M)
         kernels.log_likelihood(px, py, pgamma, *cloud[3:], *_grid_args(grid), out)
         results.append(np.concatenate([px, py, heading, pgamma, out]))

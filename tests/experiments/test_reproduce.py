@@ -18,12 +18,16 @@ PARTICLES = 100
 SIZES = [size_label(n) for n in (1, 3)]
 
 
-def test_list_names_both_studies() -> None:
+def test_list_names_every_study_and_all() -> None:
     result = run("reproduce", "--list")
     assert result.exit_code == 0, result.output
-    for name in ("group-size", "distance-error"):
+    names = ("group-size", "distance-error", "sensitivity-velocity", "sensitivity-yaw-rate",
+             "sensitivity-magnetic", "map-resolution", "schedule")
+    assert set(STUDIES) == set(names)
+    for name in names:
         assert name in result.stdout
         assert STUDIES[name].description in result.stdout
+    assert "\nall " in result.stdout
 
 
 def test_cases_cover_the_paper_sizes() -> None:
@@ -41,7 +45,9 @@ def test_group_size_table_and_resume(tmp_path: Path) -> None:
     first = run_study(study, 2, tmp_path, 0, Backend(workers=1), cases=SIZES,
                       duration_s=DURATION_S, particles=PARTICLES)
     assert first.ran == 4
-    assert {p.name for p in first.written} == {"table.md", "table.csv"}
+    # Both sizes are odd: no even-N CDF.
+    assert {p.name for p in first.written} == {"table.md", "table.csv", "cdf_odd.png",
+                                               "cdf_odd.svg"}
     rows = _rows(tmp_path / "table.csv")
     assert [int(r["n_uavs"]) for r in rows] == [1, 3]
     for row in rows:

@@ -16,9 +16,12 @@ def motion_model(pose: NDArray[np.float64], speed_mps: NDArray[np.float64],
         y_k  = y_{k-1}  + Ts v_k sin(th_{k-1} + Ts w_k)
         th_k = th_{k-1} + Ts w_k
     """
-    heading = pose[:, 2] + dt_s * yaw_rate_rps
-    return np.column_stack([pose[:, 0] + dt_s * speed_mps * np.cos(heading),
-                            pose[:, 1] + dt_s * speed_mps * np.sin(heading), heading])
+    out = np.empty(pose.shape)
+    heading = np.add(pose[:, 2], dt_s * yaw_rate_rps, out=out[:, 2])
+    step = dt_s * speed_mps
+    out[:, 0] = pose[:, 0] + step * np.cos(heading)
+    out[:, 1] = pose[:, 1] + step * np.sin(heading)
+    return out
 
 
 class DeadReckoning:

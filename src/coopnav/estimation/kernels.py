@@ -2,18 +2,120 @@
 
 The particle state is a structure of arrays: ``x``, ``y``, ``heading`` and ``gamma`` are
 separate contiguous float64 arrays of length ``M``. Every particle is computed alone from its
-own inputs, with no reduction across particles, and every random number comes in through a
-pre-drawn array: the kernels draw none themselves. numba's random functions inside a
-``parallel=True`` loop use per-thread generators and give a different result from run to run
-(SPEC section 4), so with this split one seed gives bit-identical particles whatever the
-number of threads. :mod:`coopnav.estimation.reference` holds the same steps in plain NumPy.
+own inputs, with no reduction across particles, so one seed gives bit-identical particles
+whatever the number of threads. numba's own random functions inside a ``parallel=True`` loop
+use per-thread generators and differ from run to run (SPEC section 4); the propagation noise
+here is instead a counter-based stream: a 64-bit key drawn from the filter's
+``numpy.random.Generator`` each step, and for particle ``p`` and draw ``d`` the SplitMix64
+outputs of the counters of ``(p, d)`` (Steele, Lea and Flood, 2014, "Fast splittable
+pseudorandom number generators", OOPSLA), turned into a normal by Marsaglia and Tsang's
+ziggurat (2000, "The ziggurat method for generating random variables", J. Stat. Softw. 5(8)),
+128 layers. A counter stream needs no state per thread, so it runs inside the threaded loop,
+and the numbers do not depend on which thread computes which particle.
+:mod:`coopnav.estimation.reference` holds the same steps, and the same stream, in plain
+Python and NumPy.
 """
 
 import math
 
 import numba
+import numpy as np
 
-from coopnav.maps import bilinear_at
+#: SplitMix64's increment (the golden ratio in 64 bits) and output mixing constants.
+GOLDEN_GAMMA = np.uint64(0x9E3779B97F4A7C15)
+MIX_1 = np.uint64(0xBF58476D1CE4E5B9)
+MIX_2 = np.uint64(0x94D049BB133111EB)
+#: 2**-53: a 53-bit integer times this is a double in [0, 1).
+UNIT_53 = 2.0**-53
+#: Counters reserved for each normal draw: a draw uses one uniform 98.8 % of the time, and
+#: running out (some 30 rejections in a row) has a probability below 1e-50.
+DRAW_STRIDE = 64
+#: Particles per block of the weight loop: the UAV loop runs over a block's particles, which
+#: stay in cache with their rotated offsets (about 40 kB a block).
+BLOCK = 512
+
+
+def ziggurat_tables(layers: int = 128, r: float = 3.442619855899,
+                    v: float = 9.91256303526217e-3) -> tuple[np.ndarray, np.ndarray]:
+    """Layer edges ``x_0 > x_1 = r > ... > x_layers = 0`` of the normal ziggurat, each layer
+    of area ``v``, and ``f(x_i) = exp(-x_i^2 / 2)`` (Marsaglia and Tsang, 2000; ``r`` and
+    ``v`` are their 128-layer constants). ``x_0 = v / f(r)`` is the base layer's width."""
+    x = np.empty(layers + 1)
+    x[0], x[1] = v / math.exp(-0.5 * r * r), r
+    for i in range(2, layers):
+        x[i] = math.sqrt(-2.0 * math.log(v / x[i - 1] + math.exp(-0.5 * x[i - 1] ** 2)))
+    x[layers] = 0.0
+    return x, np.exp(-0.5 * x * x)
+
+
+ZIGGURAT_X, ZIGGURAT_F = ziggurat_tables()
+ZIGGURAT_R = float(ZIGGURAT_X[1])
+
+
+@numba.njit(inline="always", cache=True)
+def mix64(z):
+    """SplitMix64's output function of a 64-bit state."""
+    z = (z ^ (z >> np.uint64(30))) * MIX_1
+    z = (z ^ (z >> np.uint64(27))) * MIX_2
+    return z ^ (z >> np.uint64(31))
+
+
+@numba.njit(inline="always", cache=True)
+def _bits(key, base, j):
+    return mix64(key + (base + np.uint64(j + 1)) * GOLDEN_GAMMA)
+
+
+@numba.njit(inline="always", cache=True)
+def _open_unit(key, base, j):
+    return (float(_bits(key, base, j) >> np.uint64(11)) + 0.5) * UNIT_53
+
+
+@numba.njit(inline="always", cache=True)
+def normal_draw(key, draw):
+    """Standard normal number ``draw`` of the stream ``key`` (ziggurat, 128 layers).
+
+    Draw ``n`` uses the SplitMix64 states ``key + (64 n + j) G``, ``j = 1, 2, ...``: the
+    first gives the layer (7 low bits), the sign (bit 7) and the abscissa (top 53 bits);
+    the rest serve the rare wedge and tail tests.
+    """
+    base = np.uint64(draw) * np.uint64(DRAW_STRIDE)
+    j = 0
+    z = 0.0
+    negative = False
+    while j < DRAW_STRIDE - 3:
+        bits = _bits(key, base, j)
+        j += 1
+        layer = int(bits & np.uint64(127))
+        negative = (bits >> np.uint64(7)) & np.uint64(1) == np.uint64(1)
+        z = float(bits >> np.uint64(11)) * UNIT_53 * ZIGGURAT_X[layer]
+        if z < ZIGGURAT_X[layer + 1]:
+            break
+        if layer == 0:
+            # The tail beyond r (Marsaglia, 1964): r + a with a ~ Exp(r), accepted when
+            # an Exp(1) draw exceeds a^2 / 2.
+            a = -math.log(_open_unit(key, base, j)) / ZIGGURAT_R
+            b = -math.log(_open_unit(key, base, j + 1))
+            j += 2
+            if 2.0 * b > a * a:
+                z = ZIGGURAT_R + a
+                break
+            continue
+        low = ZIGGURAT_F[layer]
+        y = low + _open_unit(key, base, j) * (ZIGGURAT_F[layer + 1] - low)
+        j += 1
+        if y < math.exp(-0.5 * z * z):
+            break
+    return -z if negative else z
+
+
+@numba.njit(parallel=True, cache=True)
+def standard_normals(key, out):
+    """Fill ``out`` ``(D, M)`` with the stream ``key``: row ``d`` of particle ``p`` is draw
+    ``p D + d``, as :func:`propagate` uses it with ``D = 2K + 1``."""
+    rows, m = out.shape
+    for p in numba.prange(m):
+        for d in range(rows):
+            out[d, p] = normal_draw(key, p * rows + d)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -23,8 +125,12 @@ def log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
 
     ``out[p] = -sum_j (t_j - map(p_j))^2 * inv_two_sigma2[j]`` with UAV j predicted at
     ``p_j = (x_p, y_p) + Rot(gamma_p) r_j`` (Yang et al., 2020, section III.C, eqs. 15 and 18
-    in the order of the paper's source), the Gaussian's constant dropped (it is the same for
-    every particle).
+    in the order of the paper's source), bilinear on the map, the Gaussian's constant dropped
+    (it is the same for every particle).
+
+    The particles are cut into blocks of :data:`BLOCK`; threads share the blocks, and within
+    a block the UAV loop is outside and the particle loop inside, branch-free, so the
+    compiler vectorizes it (gathering the four map nodes of each point).
 
     Parameters
     ----------
@@ -37,35 +143,63 @@ def log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
     inv_two_sigma2
         ``(N,)`` ``1 / (2 sigma_j^2)`` of each reading's likelihood (1/nT^2).
     values, x0, y0, inv_dx, inv_dy
-        The map grid as :meth:`coopnav.maps.MagneticMap.kernel_grid` lays it out.
+        The map grid as :meth:`coopnav.maps.MagneticMap.kernel_grid` lays it out (float64
+        or float32 storage).
     out
         ``(M,)`` output; ``-inf`` for a particle that puts any used UAV off the map (or on a
         NaN hole of it).
     """
-    n_uavs = readings.size
-    for p in numba.prange(px.size):
-        cos_g = math.cos(pgamma[p])
-        sin_g = math.sin(pgamma[p])
-        total = 0.0
-        for j in range(n_uavs):
+    m = px.size
+    ny, nx = values.shape
+    u_max = nx - 1.0
+    v_max = ny - 1.0
+    for b in numba.prange((m + BLOCK - 1) // BLOCK):
+        start = b * BLOCK
+        size = min(BLOCK, m - start)
+        total = np.zeros(size)
+        cos_g = np.empty(size)
+        sin_g = np.empty(size)
+        u0 = np.empty(size)
+        v0 = np.empty(size)
+        for q in range(size):
+            cos_g[q] = math.cos(pgamma[start + q])
+            sin_g[q] = math.sin(pgamma[start + q])
+            u0[q] = (px[start + q] - x0) * inv_dx
+            v0[q] = (py[start + q] - y0) * inv_dy
+        for j in range(readings.size):
             reading = readings[j]
             if math.isnan(reading):
                 continue
             rx = rel_xy[j, 0]
             ry = rel_xy[j, 1]
-            predicted = bilinear_at(values, x0, y0, inv_dx, inv_dy,
-                                    px[p] + cos_g * rx - sin_g * ry,
-                                    py[p] + sin_g * rx + cos_g * ry, False)
-            if math.isnan(predicted):
-                total = -math.inf
-                break
-            residual = reading - predicted
-            total -= residual * residual * inv_two_sigma2[j]
-        out[p] = total
+            weight = inv_two_sigma2[j]
+            for q in range(size):
+                u = u0[q] + (cos_g[q] * rx - sin_g[q] * ry) * inv_dx
+                v = v0[q] + (sin_g[q] * rx + cos_g[q] * ry) * inv_dy
+                inside = u >= 0.0 and u <= u_max and v >= 0.0 and v <= v_max
+                # Off the map (or NaN) reads node (0, 0) and is discarded below.
+                u = u if inside else 0.0
+                v = v if inside else 0.0
+                i = min(int(u), nx - 2)
+                k = min(int(v), ny - 2)
+                tx = u - i
+                ty = v - k
+                v00 = values[k, i]
+                v01 = values[k, i + 1]
+                v10 = values[k + 1, i]
+                v11 = values[k + 1, i + 1]
+                bottom = v00 + tx * (v01 - v00)
+                top = v10 + tx * (v11 - v10)
+                residual = reading - (bottom + ty * (top - bottom))
+                # A NaN node (a hole in the map) makes the term NaN: -inf below as well.
+                total[q] = total[q] - residual * residual * weight if inside else -math.inf
+        for q in range(size):
+            out[start + q] = -math.inf if math.isnan(total[q]) else total[q]
 
 
 @numba.njit(parallel=True, cache=True)
-def propagate(px, py, ph, pg, speed, yaw_rate, dt, noise, sigma_v, sigma_w, sigma_gamma):
+def propagate(px, py, ph, pg, speed, yaw_rate, dt, key, sigma_v, sigma_w, sigma_gamma,
+              step_gamma):
     """Move every particle in place through ``K`` odometry samples, then step ``gamma``.
 
     Per sample ``k``, with the particle's own noisy odometry
@@ -74,7 +208,9 @@ def propagate(px, py, ph, pg, speed, yaw_rate, dt, noise, sigma_v, sigma_w, sigm
 
         th += dt w;  x += dt v cos(th);  y += dt v sin(th)
 
-    and after the ``K`` samples the random walk ``gamma += sigma_gamma n[2K]``.
+    and after the ``K`` samples, if ``step_gamma``, the random walk
+    ``gamma += sigma_gamma n[2K]``. The draws ``n`` of particle ``p`` are column ``p`` of
+    :func:`standard_normals` with ``D = 2K + 1`` rows.
 
     Parameters
     ----------
@@ -84,25 +220,27 @@ def propagate(px, py, ph, pg, speed, yaw_rate, dt, noise, sigma_v, sigma_w, sigm
         ``(K,)`` measured speed (m/s) and yaw rate (rad/s), in time order.
     dt
         Time of one odometry sample (s).
-    noise
-        ``(2K, M)`` or ``(2K + 1, M)`` standard normal draws; without row ``2K`` gamma is
-        left as it is.
+    key
+        ``uint64`` key of this call's noise stream.
     sigma_v, sigma_w, sigma_gamma
         Noise sigmas: speed (m/s), yaw rate (rad/s), gamma per call (rad).
+    step_gamma
+        Whether to step gamma (False for a filter without it).
     """
     n_samples = speed.size
-    step_gamma = noise.shape[0] > 2 * n_samples
+    rows = 2 * n_samples + 1
     for p in numba.prange(px.size):
         x = px[p]
         y = py[p]
         heading = ph[p]
+        first = p * rows
         for k in range(n_samples):
-            v = speed[k] + sigma_v * noise[2 * k, p]
-            heading += dt * (yaw_rate[k] + sigma_w * noise[2 * k + 1, p])
+            v = speed[k] + sigma_v * normal_draw(key, first + 2 * k)
+            heading += dt * (yaw_rate[k] + sigma_w * normal_draw(key, first + 2 * k + 1))
             x += dt * v * math.cos(heading)
             y += dt * v * math.sin(heading)
         px[p] = x
         py[p] = y
         ph[p] = heading
         if step_gamma:
-            pg[p] += sigma_gamma * noise[2 * n_samples, p]
+            pg[p] += sigma_gamma * normal_draw(key, first + 2 * n_samples)

@@ -199,12 +199,12 @@ class MagneticParticleFilter:
         if speed.size != yaw_rate.size or speed.size == 0:
             raise ValueError(f"need as many speeds as yaw rates (>= 1), got {speed.size} and "
                              f"{yaw_rate.size}")
-        noise = self._standard_normals(2 * speed.size + (1 if self.with_gamma else 0))
+        key = self._rng.integers(2**64, dtype=np.uint64)
         scale = self.settings.process_noise_scale
         x, y, heading, gamma = self._state
-        kernels.propagate(x, y, heading, gamma, speed, yaw_rate, float(dt_s), noise,
+        kernels.propagate(x, y, heading, gamma, speed, yaw_rate, float(dt_s), key,
                           scale * sigma_v_mps, scale * sigma_yaw_rate_rps,
-                          self.settings.gamma_sigma_rad)
+                          self.settings.gamma_sigma_rad, self.with_gamma)
 
     def update(self, rel_xy: ArrayLike, readings_nt: ArrayLike, sigma_mag_nt: ArrayLike,
                time_s: float) -> None:

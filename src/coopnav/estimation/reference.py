@@ -46,6 +46,56 @@ def log_likelihood(px: NDArray[np.float64], py: NDArray[np.float64],
     return np.where(np.isnan(total), -np.inf, total)
 
 
+_MASK = 2**64 - 1
+_GOLDEN_GAMMA = 0x9E3779B97F4A7C15
+
+
+def _splitmix(state: int) -> int:
+    """SplitMix64's output of a state (Steele, Lea and Flood, 2014), in Python integers."""
+    z = state & _MASK
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
+    return z ^ (z >> 31)
+
+
+def normal_draw(key: int, draw: int) -> float:
+    """:func:`coopnav.estimation.kernels.normal_draw`, one number at a time in plain Python:
+    the 128-layer ziggurat (Marsaglia and Tsang, 2000) on SplitMix64 counters."""
+    from coopnav.estimation.kernels import DRAW_STRIDE, ZIGGURAT_F, ZIGGURAT_X
+
+    r = float(ZIGGURAT_X[1])
+    counters = iter(range(draw * DRAW_STRIDE + 1, (draw + 1) * DRAW_STRIDE))
+
+    def bits() -> int:
+        return _splitmix(key + next(counters) * _GOLDEN_GAMMA)
+
+    def open_unit() -> float:
+        return ((bits() >> 11) + 0.5) * 2.0**-53
+
+    while True:
+        word = bits()
+        layer, negative = word & 127, bool((word >> 7) & 1)
+        z = (word >> 11) * 2.0**-53 * float(ZIGGURAT_X[layer])
+        if z < ZIGGURAT_X[layer + 1]:
+            break
+        if layer == 0:
+            a = -np.log(open_unit()) / r
+            if 2.0 * -np.log(open_unit()) > a * a:
+                z = r + a
+                break
+            continue
+        y = ZIGGURAT_F[layer] + open_unit() * (ZIGGURAT_F[layer + 1] - ZIGGURAT_F[layer])
+        if y < np.exp(-0.5 * z * z):
+            break
+    return -z if negative else z
+
+
+def standard_normals(key: int, rows: int, m: int) -> NDArray[np.float64]:
+    """:func:`coopnav.estimation.kernels.standard_normals`: ``(rows, m)``, row ``d`` of
+    column ``p`` being draw ``p rows + d``."""
+    return np.array([[normal_draw(key, p * rows + d) for p in range(m)] for d in range(rows)])
+
+
 def propagate(px: NDArray[np.float64], py: NDArray[np.float64], ph: NDArray[np.float64],
               pg: NDArray[np.float64], speed: NDArray[np.float64], yaw_rate: NDArray[np.float64],
               dt: float, noise: NDArray[np.float64], sigma_v: float, sigma_w: float,

@@ -1,7 +1,14 @@
 """The paper's studies (``coopnav reproduce NAME``): cases, batches and tables."""
 
-from coopnav.experiments import distance_error, group_size
+from coopnav.experiments import (
+    distance_error,
+    group_size,
+    map_resolution,
+    schedule,
+    sensitivity,
+)
 from coopnav.experiments._spec import (
+    ALL,
     STUDIES,
     Study,
     StudyResult,
@@ -11,12 +18,16 @@ from coopnav.experiments._spec import (
 )
 
 __all__ = [
+    "ALL",
     "STUDIES",
     "Study",
     "StudyResult",
     "distance_error",
     "get_study",
     "group_size",
+    "map_resolution",
     "register",
     "run_study",
+    "schedule",
+    "sensitivity",
 ]

@@ -10,10 +10,15 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+from numpy.typing import NDArray
 
 from coopnav.atomic import write_text
 from coopnav.errors import CoopnavError
@@ -22,9 +27,13 @@ from coopnav.montecarlo import Backend, BatchProgress, BatchResult
 #: Preset every study starts from.
 BASE_PRESET = "paper"
 
+#: What a study folder holds besides its cases: the study and the options it ran with.
+STUDY_FILE = "study.json"
+
 Case = tuple[str, list[str]]
-#: Writes a study's report files from its per-case summaries; returns the paths written.
-Report = Callable[[dict[str, dict[str, Any]], Path], list[Path]]
+#: Writes a study's tables and figures into the study folder from its case folders (case label
+#: to batch folder, the cases on disk only, in study order); returns the paths written.
+Report = Callable[[dict[str, Path], Path], list[Path]]
 
 
 @dataclass(frozen=True)
@@ -60,14 +69,16 @@ class StudyResult:
         return sum(batch.ran for batch in self.batches.values())
 
 
+#: The name that runs every study.
+ALL = "all"
 #: Every study, by name (filled by the study modules of this package).
 STUDIES: dict[str, Study] = {}
 
 
 def register(study: Study) -> Study:
     """Add ``study`` to :data:`STUDIES`."""
-    if study.name in STUDIES:
-        raise ValueError(f"study {study.name!r} registered twice")
+    if study.name in STUDIES or study.name == ALL:
+        raise ValueError(f"study name {study.name!r} is taken")
     STUDIES[study.name] = study
     return study
 
@@ -110,7 +121,7 @@ def run_study(study: Study, trials: int, out_dir: Path, seed: int = 0,
         An unknown case label, a bad config, or a folder holding another batch.
     """
     from coopnav.config import resolve_config
-    from coopnav.montecarlo import run_batch
+    from coopnav.montecarlo import dask_session, run_batch
 
     labels = study.case_labels()
     chosen = labels if cases is None else list(cases)
@@ -118,21 +129,61 @@ def run_study(study: Study, trials: int, out_dir: Path, seed: int = 0,
     if unknown:
         raise CoopnavError(f"study {study.name}: case {unknown[0]!r} unknown; cases: "
                            f"{', '.join(labels)}")
-    if out_dir.exists() and not out_dir.is_dir():
-        raise CoopnavError(f"--out {out_dir}: exists and is not a folder")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    _open_study_folder(study, out_dir, {"seed": seed, "trials": trials,
+                                        "duration_s": duration_s, "particles": particles,
+                                        "overrides": list(overrides)})
     batches: dict[str, BatchResult] = {}
-    for label, case_sets in study.cases:
-        if label not in chosen:
-            continue
-        config = resolve_config(None, BASE_PRESET,
-                                case_overrides(case_sets, duration_s, particles, overrides))
-        report = None if progress is None else _case_progress(progress, label)
-        batches[label] = run_batch(config, trials, out_dir / label, seed, backend, report)
+    with dask_session(backend or Backend()) as session:
+        for label, case_sets in study.cases:
+            if label not in chosen:
+                continue
+            config = resolve_config(None, BASE_PRESET,
+                                    case_overrides(case_sets, duration_s, particles, overrides))
+            report = None if progress is None else _case_progress(progress, label)
+            batches[label] = run_batch(config, trials, out_dir / label, seed, session, report)
     result = StudyResult(out_dir, batches)
     if study.report is not None:
-        result.written = study.report(result.summaries, out_dir)
+        result.written = study.report(case_folders(study, out_dir), out_dir)
     return result
+
+
+def _open_study_folder(study: Study, out_dir: Path, options: dict[str, Any]) -> None:
+    """Create ``out_dir`` with its ``study.json``, or check that it holds ``study``."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CoopnavError(f"--out {out_dir}: exists and is not a folder")
+    path = out_dir / STUDY_FILE
+    if path.is_file():
+        held = json.loads(path.read_text(encoding="utf-8")).get("study")
+        if held != study.name:
+            raise CoopnavError(f"--out {out_dir}: holds the study {held!r}, not "
+                               f"{study.name!r}; use another folder")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    record = {"study": study.name, "description": study.description, **options,
+              "cases": study.case_labels()}
+    write_text(path, json.dumps(record, indent=2) + "\n")
+
+
+def case_folders(study: Study, out_dir: Path) -> dict[str, Path]:
+    """The batch folder of every case of ``study`` that has a summary in ``out_dir``."""
+    return {label: out_dir / label for label in study.case_labels()
+            if (out_dir / label / "summary.json").is_file()}
+
+
+def read_summary(folder: Path) -> dict[str, Any]:
+    """``summary.json`` of a batch folder."""
+    summary: dict[str, Any] = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    return summary
+
+
+def metric_values(folder: Path, metric: str) -> NDArray[np.float64]:
+    """Per-trial values of ``metric`` in a batch folder, failed trials and gaps left out."""
+    table = pq.read_table(folder / "trials.parquet")
+    if metric not in table.column_names:
+        return np.empty(0)
+    values = table.column(metric).to_numpy(zero_copy_only=False).astype(np.float64)
+    errors = table.column("error").to_pylist()
+    ok = np.array([error is None for error in errors], dtype=bool)
+    return values[ok & np.isfinite(values)]
 
 
 def _case_progress(progress: Callable[[str, BatchProgress], None],
@@ -150,10 +201,11 @@ def group_size_cases(sizes: Sequence[int]) -> list[tuple[str, list[str]]]:
     return [(size_label(n), [f"scenario.n_uavs={n}", "estimator=cooperative"]) for n in sizes]
 
 
-def size_summaries(summaries: dict[str, dict[str, Any]], sizes: Sequence[int]
+def size_summaries(folders: dict[str, Path], sizes: Sequence[int]
                    ) -> list[tuple[int, dict[str, Any]]]:
     """``(n, summary)`` of the group sizes that have run, in order."""
-    return [(n, summaries[size_label(n)]) for n in sizes if size_label(n) in summaries]
+    return [(n, read_summary(folders[size_label(n)])) for n in sizes
+            if size_label(n) in folders]
 
 
 def metric_stat(summary: dict[str, Any], metric: str, stat: str = "mean") -> float | None:
@@ -187,5 +239,6 @@ def _md_value(value: Any) -> str:
     if value is None:
         return "n/a"
     if isinstance(value, float):
-        return f"{value:.3f}"
+        # Three decimals, but small values (noise levels of a sweep) keep three digits.
+        return f"{value:.3g}" if 0 < abs(value) < 0.01 else f"{value:.3f}"
     return str(value)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 from coopnav.experiments._spec import (
     Study,
@@ -25,10 +24,10 @@ PAPER_UNMEASURED_M: dict[int, float | None] = {3: None, 4: None, 7: 0.859, 8: 0.
                                                15: 1.083, 16: 0.890}
 
 
-def report(summaries: dict[str, dict[str, Any]], out_dir: Path) -> list[Path]:
+def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
     """``table.md`` and ``table.csv``: per N the mean distance errors next to the paper's."""
     rows = []
-    for n, summary in size_summaries(summaries, SIZES):
+    for n, summary in size_summaries(folders, SIZES):
         rows.append({
             "n_uavs": n,
             "trials": summary["trials_done"],

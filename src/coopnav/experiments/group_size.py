@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
+from coopnav.experiments._figures import plot_cdfs, save_png_svg
 from coopnav.experiments._spec import (
     Study,
     group_size_cases,
     metric_stat,
+    metric_values,
     register,
+    size_label,
     size_summaries,
     write_tables,
 )
@@ -26,10 +28,11 @@ PAPER_DR_MEAN_M = 741.3
 PAPER_DR_STD_M = 552.9
 
 
-def report(summaries: dict[str, dict[str, Any]], out_dir: Path) -> list[Path]:
-    """``table.md`` and ``table.csv``: per N the error's mean and std next to the paper's."""
+def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
+    """``table.md`` and ``table.csv``: per N the error's mean and std next to the paper's;
+    ``cdf_even`` and ``cdf_odd`` (PNG, SVG): the per-trial error's CDF for even and odd N."""
     rows = []
-    for n, summary in size_summaries(summaries, SIZES):
+    for n, summary in size_summaries(folders, SIZES):
         rows.append({
             "n_uavs": n,
             "trials": summary["trials_done"],
@@ -45,7 +48,15 @@ def report(summaries: dict[str, dict[str, Any]], out_dir: Path) -> list[Path]:
     note = ("Error of the tracked UAV averaged over the flight, mean and std over trials; "
             "dr_*: its dead reckoning in the same trials. paper_*: Yang et al., 2020, "
             "Table 2 (SPEC section 6); the paper gives one dead-reckoning figure for all N.")
-    return write_tables(rows, out_dir, "Group size: position error (m)", note)
+    written = write_tables(rows, out_dir, "Group size: position error (m)", note)
+    for parity, stem in ((0, "cdf_even"), (1, "cdf_odd")):
+        series = {f"N = {n}": metric_values(folders[size_label(n)], "mean_position_error_m")
+                  for n in SIZES if n % 2 == parity and size_label(n) in folders}
+        if series:
+            fig = plot_cdfs(series, "tracked UAV's error averaged over the flight (m)",
+                            f"Group size, {'even' if parity == 0 else 'odd'} N")
+            written += save_png_svg(fig, out_dir, stem)
+    return written
 
 
 STUDY = register(Study(

@@ -10,7 +10,8 @@ import multiprocessing
 import os
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from coopnav.errors import CoopnavError
@@ -26,6 +27,8 @@ class Backend:
     workers: int | None = None
     scheduler: str | None = None
     local_cluster: bool = False
+    #: An open Dask client (see :func:`dask_session`): batches submit to it and leave it open.
+    client: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.scheduler is not None and self.local_cluster:
@@ -67,27 +70,52 @@ def _pool_rows(tasks: Sequence[TrialTask], workers: int) -> Iterator[dict[str, A
             yield future.result()
 
 
-def _dask_rows(tasks: Sequence[TrialTask], backend: Backend) -> Iterator[dict[str, Any]]:
-    from distributed import Client, LocalCluster
-    from distributed import as_completed as dask_completed
+@contextmanager
+def dask_session(backend: Backend) -> Iterator[Backend]:
+    """``backend`` with one Dask client (and LocalCluster) held open across many batches, so
+    a study of many cases starts its cluster once; any other backend as it is.
 
-    if backend.scheduler is not None:
-        try:
-            client = Client(backend.scheduler, timeout="30s")
-        except OSError as err:
-            raise CoopnavError(f"--scheduler {backend.scheduler}: cannot connect ({err})") from None
-        cluster = None
-    else:
-        cluster = LocalCluster(n_workers=backend.worker_count, threads_per_worker=1,
-                               processes=True, dashboard_address=None,
-                               env={"NUMBA_NUM_THREADS": "1"})
-        client = Client(cluster)
+    Raises
+    ------
+    CoopnavError
+        The scheduler cannot be reached.
+    """
+    if backend.client is not None or not (backend.scheduler or backend.local_cluster):
+        yield backend
+        return
+    client, cluster = _connect(backend)
     try:
-        futures = [client.submit(run_trial_row, task, True, pure=False) for task in tasks]
-        for future in dask_completed(futures):
-            yield future.result()
-            future.release()
+        yield replace(backend, client=client)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _connect(backend: Backend) -> tuple[Any, Any]:
+    from distributed import Client, LocalCluster
+
+    if backend.scheduler is not None:
+        try:
+            return Client(backend.scheduler, timeout="30s"), None
+        except OSError as err:
+            raise CoopnavError(f"--scheduler {backend.scheduler}: cannot connect ({err})") from None
+    cluster = LocalCluster(n_workers=backend.worker_count, threads_per_worker=1,
+                           processes=True, dashboard_address=None,
+                           env={"NUMBA_NUM_THREADS": "1"})
+    return Client(cluster), cluster
+
+
+def _dask_rows(tasks: Sequence[TrialTask], backend: Backend) -> Iterator[dict[str, Any]]:
+    from distributed import as_completed as dask_completed
+
+    with dask_session(backend) as session:
+        futures = [session.client.submit(run_trial_row, task, True, pure=False)
+                   for task in tasks]
+        try:
+            for future in dask_completed(futures):
+                yield future.result()
+                future.release()
+        finally:
+            for future in futures:
+                future.cancel()

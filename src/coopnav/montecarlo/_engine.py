@@ -51,18 +51,25 @@ def trial_seeds(seed: int, trials: int) -> list[np.random.SeedSequence]:
 
 def run_batch(config: Config, trials: int, out: Path, seed: int = 0,
               backend: Backend | None = None,
-              progress: Callable[[BatchProgress], None] | None = None) -> BatchResult:
+              progress: Callable[[BatchProgress], None] | None = None,
+              timeseries: bool = False) -> BatchResult:
     """Fly trials ``0..trials-1`` of ``config`` into the folder ``out``.
 
     Trials with a part in ``out`` already are skipped, so a rerun resumes a killed batch; the
     table and ``summary.json`` hold every trial in the folder. ``progress`` is called once
     before the first trial and after each.
 
+    With ``timeseries``, each trial flown in this call also writes its time series as
+    ``out/timeseries/trial-NNNNNN.nc``, from the worker that flew it (on a Dask cluster,
+    ``out`` must be on a filesystem every worker sees at the same path). The flag is not
+    part of what the folder holds: a batch resumes with or without it, and a trial on disk
+    already is not flown again, so it gets no time series.
+
     Raises
     ------
     CoopnavError
-        A bad trial count or seed, a map smaller than the flight, or ``out`` holding a batch of
-        another config or seed.
+        A bad trial count or seed, a map smaller than the flight, ``out`` holding a batch of
+        another config or seed, or (``timeseries``) a worker that does not see ``out``.
     """
     if trials < 1:
         raise CoopnavError(f"--trials {trials}: must be at least 1")
@@ -75,8 +82,10 @@ def run_batch(config: Config, trials: int, out: Path, seed: int = 0,
     store = TrialStore(out)
     store.open(config, digest, seed)
     finished = store.finished()
-    tasks = [TrialTask(config, digest, i, child) for i, child in
-             enumerate(trial_seeds(seed, trials)) if i not in finished]
+    if timeseries:
+        store.timeseries.mkdir(exist_ok=True)
+    tasks = [TrialTask(config, digest, i, child, store.timeseries_path(i) if timeseries else None)
+             for i, child in enumerate(trial_seeds(seed, trials)) if i not in finished]
     done = trials - len(tasks)
     failed = 0
     if progress:

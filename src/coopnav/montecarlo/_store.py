@@ -1,6 +1,8 @@
 """The result folder of a batch: one Parquet part per finished trial, the consolidated table
-``trials.parquet``, ``config.toml``, ``batch.json`` (what the folder holds) and
-``summary.json``. Every file is written atomically, so a killed batch leaves whole parts only.
+``trials.parquet``, ``config.toml``, ``batch.json`` (what the folder holds), ``summary.json``
+and, when asked for, one netCDF time series per trial in ``timeseries/``. Every file is
+written atomically, so a killed batch leaves whole files only, and at most some hidden
+temporary files, which a resumed batch removes.
 """
 
 from __future__ import annotations
@@ -18,19 +20,27 @@ from coopnav.errors import CoopnavError
 from coopnav.montecarlo._summary import summarize_table
 
 PART_PATTERN = "trial-*.parquet"
+#: Temporary files of :func:`coopnav.atomic.write_atomic` (``.NAME.RANDOM.tmpSUFFIX``).
+TEMP_PATTERN = ".*.tmp*"
 
 
 class TrialStore:
-    """The folder ``folder`` of one batch: a config and a root seed, refused for any other."""
+    """The folder ``folder`` of one batch: a config and a root seed, refused for any other.
+
+    One batch at a time writes into a folder: resuming removes the temporary files of writes
+    that a kill cut short.
+    """
 
     def __init__(self, folder: Path) -> None:
         self.folder = Path(folder)
         self.parts = self.folder / "parts"
+        self.timeseries = self.folder / "timeseries"
         self.table_path = self.folder / "trials.parquet"
         self.summary_path = self.folder / "summary.json"
 
     def open(self, config: Config, config_sha256: str, seed: int) -> None:
-        """Create the folder for this batch, or check that it holds this batch already.
+        """Create the folder for this batch, or check that it holds this batch already and
+        remove what killed writes left behind.
 
         Raises
         ------
@@ -48,6 +58,7 @@ class TrialStore:
                     raise CoopnavError(
                         f"--out {self.folder}: holds trials of a different {what}; use a new "
                         "folder for this batch (or the same settings to resume)")
+            self._remove_temporary_files()
             return
         self.parts.mkdir(parents=True, exist_ok=True)
         write_text(self.folder / "config.toml", config_to_toml(config))
@@ -56,6 +67,10 @@ class TrialStore:
     def finished(self) -> set[int]:
         """Indices of the trials with a part on disk (finished or failed)."""
         return {int(path.stem.removeprefix("trial-")) for path in self.parts.glob(PART_PATTERN)}
+
+    def timeseries_path(self, trial: int) -> Path:
+        """Absolute path of trial ``trial``'s time series: a worker may run elsewhere."""
+        return (self.timeseries / f"trial-{trial:06d}.nc").absolute()
 
     def write_part(self, row: dict[str, Any]) -> Path:
         """Write one trial's row as ``parts/trial-NNNNNN.parquet``."""
@@ -75,3 +90,8 @@ class TrialStore:
         summary = summarize_table(table)
         write_text(self.summary_path, json.dumps(summary, indent=2) + "\n")
         return summary
+
+    def _remove_temporary_files(self) -> None:
+        for folder in (self.folder, self.parts, self.timeseries):
+            for path in folder.glob(TEMP_PATTERN):
+                path.unlink(missing_ok=True)

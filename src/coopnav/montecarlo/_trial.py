@@ -1,22 +1,27 @@
-"""One Monte Carlo trial as a table row: scalar metrics only, never a time series."""
+"""One Monte Carlo trial as a table row of scalar metrics; its time series, when the batch
+keeps them, goes straight to a file from the worker that flew it."""
 
 from __future__ import annotations
 
 import hashlib
 import json
 import os
+import platform
 import sys
 import time
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from coopnav.atomic import write_dataset
 from coopnav.config import Config, MapConfig
+from coopnav.errors import CoopnavError
 from coopnav.maps import MagneticMap
 from coopnav.metrics import summarize
-from coopnav.simulation import run_trial
+from coopnav.simulation import TrialRecord, run_trial
 from coopnav.world import load_navigation_map
 
 #: Summary entries that are not per-trial metrics: the seed is in its own columns.
@@ -25,12 +30,18 @@ NOT_METRICS = frozenset({"seed", "config"})
 
 @dataclass(frozen=True)
 class TrialTask:
-    """What a worker needs to fly trial ``trial``: the config and the trial's own seed."""
+    """What a worker needs to fly trial ``trial``: the config, the trial's own seed and the
+    file to write its time series to (``None``: the batch keeps no time series).
+
+    The worker writes ``timeseries_path`` itself, so on a Dask cluster the path must name the
+    same folder on a filesystem that every worker sees.
+    """
 
     config: Config
     config_sha256: str
     trial: int
     seed: np.random.SeedSequence
+    timeseries_path: Path | None = None
 
 
 def batch_config(config: Config) -> Config:
@@ -67,7 +78,16 @@ def _navigation_map(map_json: str) -> MagneticMap:
 
 def run_trial_row(task: TrialTask, single_threaded: bool = False) -> dict[str, Any]:
     """Fly ``task`` and return its row: seed, config hash, every scalar metric, wall time and
-    filter events; a trial that raises gives a row with ``error`` set instead of metrics."""
+    filter events; a trial that raises gives a row with ``error`` set instead of metrics.
+
+    With a ``timeseries_path``, the trial's time series is written there before the row is
+    returned, so only the row leaves the worker.
+
+    Raises
+    ------
+    CoopnavError
+        The folder of ``timeseries_path`` is not there on this worker.
+    """
     if single_threaded:
         limit_numba_threads()
     row: dict[str, Any] = {
@@ -79,15 +99,37 @@ def run_trial_row(task: TrialTask, single_threaded: bool = False) -> dict[str, A
     started = time.perf_counter()
     try:
         navigation_map = _navigation_map(task.config.map.model_dump_json())
-        summary = summarize(run_trial(task.config, task.seed, navigation_map))
+        record = run_trial(task.config, task.seed, navigation_map)
+        summary = summarize(record)
     except Exception as err:  # a failed trial is recorded, never stops the batch
         row.update(wall_time_s=time.perf_counter() - started, filter_events=None,
                    error=f"{type(err).__name__}: {err}")
         return row
+    if task.timeseries_path is not None:
+        write_timeseries(record, task.timeseries_path)
     row.update({key: value for key, value in summary.items()
                 if key not in NOT_METRICS and _is_scalar(value)})
     row["error"] = None
     return row
+
+
+def write_timeseries(record: TrialRecord, path: Path) -> Path:
+    """Write the time series of ``record`` to ``path`` (netCDF, atomically).
+
+    Raises
+    ------
+    CoopnavError
+        The folder of ``path`` is not there: on a Dask cluster, the batch folder is not on a
+        filesystem this worker sees.
+    """
+    # coopnav.results brings matplotlib (for its plots): only batches keeping time series pay.
+    from coopnav.results import timeseries_dataset
+
+    if not path.parent.is_dir():
+        raise CoopnavError(f"--timeseries: folder {path.parent} is not there on host "
+                           f"{platform.node()}; every worker must see the --out folder at the "
+                           "same path (a shared filesystem)")
+    return write_dataset(timeseries_dataset(record), path)
 
 
 def _is_scalar(value: object) -> bool:

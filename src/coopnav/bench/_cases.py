@@ -1,0 +1,215 @@
+"""The in-process measurements: weight kernel, map interpolation, filter step, EKF step.
+
+Each function is one measurement and holds the only call of the code it measures, so a change
+of a kernel's signature is fixed in one place. Each returns its figures (flat keys, as the
+JSON holds them) and the settings they were measured with.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from coopnav.bench._scene import (
+    CLOUD_SIGMA_XY_M,
+    PAPER,
+    SEED,
+    GroupScene,
+    odometry_samples,
+    odometry_sigmas,
+    radio_step_s,
+)
+from coopnav.bench._settings import BenchSettings, Log
+from coopnav.bench._timing import best_of, best_of_one_thread, mean_step_time
+from coopnav.estimation import (
+    MagneticParticleFilter,
+    ParticleFilterSettings,
+    RangingEKF,
+    kernels,
+    reference,
+)
+from coopnav.maps import KernelGrid
+from coopnav.maps._interp import BILINEAR, interpolate_points
+
+#: Relative tolerance of the compiled weight kernel against the NumPy reference.
+KERNEL_RTOL = 1e-9
+#: Per-axis spread of the interpolation points about each UAV, m (a few filter clouds wide).
+INTERP_SIGMA_M = 300.0
+#: Initial heading spread of the measured filter, rad (about half a degree).
+INITIAL_SIGMA_HEADING_RAD = 0.01
+
+
+def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """The particle filter's weight kernel against its NumPy reference, on the same cloud.
+
+    ``M`` particles about UAV 0 of a group of ``N`` on the default map, readings of the true
+    positions with the paper's noise. Figures: likelihood terms (particle-UAV pairs) per
+    second of the kernel (all threads, one thread, float32 grid) and of the reference, the
+    speed-up, and the largest difference of the two results.
+    """
+    m, n = settings.kernel_particles, settings.kernel_uavs
+    scene = GroupScene.on_default_map(n)
+    rng = np.random.default_rng(SEED)
+    px, py, pgamma = scene.cloud(rng, m)
+    readings = scene.readings(rng)
+    inv_two_sigma2 = np.full(n, 0.5 / PAPER.sensors.sigma_mag_nt**2)
+    rel_xy = np.ascontiguousarray(scene.rel_xy_m)
+    out = np.empty(m)
+
+    def compiled(grid: KernelGrid) -> Callable[[], None]:
+        return lambda: kernels.log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
+                                              grid.values, grid.x0_m, grid.y0_m, grid.inv_dx,
+                                              grid.inv_dy, out)
+
+    def numpy_reference(grid: KernelGrid) -> NDArray[np.float64]:
+        return reference.log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
+                                        grid.values, grid.x0_m, grid.y0_m, grid.inv_dx,
+                                        grid.inv_dy)
+
+    grid64 = scene.magnetic_map.kernel_grid(np.float64)
+    grid32 = scene.magnetic_map.kernel_grid(np.float32)
+    repeats = settings.kernel_repeats
+    kernel_s = best_of(compiled(grid64), repeats)
+    expected = numpy_reference(grid64)
+    np.testing.assert_allclose(out, expected, rtol=KERNEL_RTOL)
+    difference = _max_abs_difference(out, expected)
+    numpy_s = best_of(lambda: numpy_reference(grid64), repeats)
+    log(f"  kernel {m * n / kernel_s:.3g} updates/s, NumPy {m * n / numpy_s:.3g}")
+    one_thread_s = best_of_one_thread(compiled(grid64), repeats)
+    float32_s = best_of(compiled(grid32), repeats)
+    float32_difference = _max_abs_difference(out, expected)  # out: the float32 grid's now
+    return {
+        "kernel_updates_per_s": m * n / kernel_s,
+        "numpy_updates_per_s": m * n / numpy_s,
+        "kernel_speedup": numpy_s / kernel_s,
+        "kernel_max_abs_difference": difference,
+        "kernel_1thread_updates_per_s": m * n / one_thread_s,
+        "kernel_float32_updates_per_s": m * n / float32_s,
+        "kernel_float32_max_abs_difference": float32_difference,
+        "kernel_settings": {"particles": m, "uavs": n, "repeats": repeats,
+                            "cloud_sigma_xy_m": CLOUD_SIGMA_XY_M, "rtol": KERNEL_RTOL},
+    }
+
+
+def map_interpolation(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """Bilinear interpolation of the default map: the numba kernel against
+    :func:`scipy.ndimage.map_coordinates` on the same points (clusters about a group's UAVs).
+
+    Figures: points per second (all threads, one thread, float32 grid; scipy on the float64
+    grid), the speed-up and the largest difference from scipy, nT.
+    """
+    scene = GroupScene.on_default_map(settings.kernel_uavs)
+    rng = np.random.default_rng(SEED)
+    count = settings.interp_points
+    which = rng.integers(0, scene.n_uavs, count)
+    centres = scene.origin_xy_m + scene.rel_xy_m[which]
+    xs = centres[:, 0] + INTERP_SIGMA_M * rng.standard_normal(count)
+    ys = centres[:, 1] + INTERP_SIGMA_M * rng.standard_normal(count)
+    out = np.empty(count)
+
+    def compiled(grid: KernelGrid) -> Callable[[], None]:
+        return lambda: interpolate_points(grid.values, grid.x0_m, grid.y0_m, grid.inv_dx,
+                                          grid.inv_dy, xs, ys, BILINEAR, False, out)
+
+    grid64 = scene.magnetic_map.kernel_grid(np.float64)
+    index = np.vstack([(ys - grid64.y0_m) * grid64.inv_dy, (xs - grid64.x0_m) * grid64.inv_dx])
+
+    def scipy_reference() -> NDArray[np.float64]:
+        return np.asarray(ndimage.map_coordinates(grid64.values, index, order=1, mode="nearest"))
+
+    repeats = settings.kernel_repeats
+    kernel_s = best_of(compiled(grid64), repeats)
+    difference = _max_abs_difference(out, scipy_reference())
+    scipy_s = best_of(scipy_reference, repeats)
+    log(f"  interpolation {count / kernel_s:.3g} points/s, scipy {count / scipy_s:.3g}")
+    return {
+        "interp_points_per_s": count / kernel_s,
+        "scipy_points_per_s": count / scipy_s,
+        "interp_speedup": scipy_s / kernel_s,
+        "interp_max_abs_difference_nt": difference,
+        "interp_1thread_points_per_s": count / best_of_one_thread(compiled(grid64), repeats),
+        "interp_float32_points_per_s": count / best_of(
+            compiled(scene.magnetic_map.kernel_grid(np.float32)), repeats),
+        "interp_settings": {"points": count, "repeats": repeats, "sigma_m": INTERP_SIGMA_M},
+    }
+
+
+def filter_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """One CML particle filter step (predict, weigh, normalize, ESS, resample when due).
+
+    UAV 0's filter follows its group east at the paper's mean speed; every step is the radio
+    step's odometry samples and the group's readings. Figure: mean milliseconds per step.
+    """
+    scene = GroupScene.on_default_map(settings.kernel_uavs)
+    rng = np.random.default_rng(SEED)
+    steps = settings.filter_steps
+    dt, samples = odometry_samples()
+    speed = np.full(samples, PAPER.trajectory.speed_mean_mps)
+    yaw_rate = np.zeros(samples)
+    sigma_v, sigma_yaw_rate = odometry_sigmas()
+    step_east_m = radio_step_s() * PAPER.trajectory.speed_mean_mps
+    readings = [scene.readings(rng, (k + 1) * step_east_m) for k in range(steps + 1)]
+    filter_settings = dataclasses.replace(ParticleFilterSettings.from_config(PAPER.filter),
+                                          n_particles=settings.filter_particles)
+    cml = MagneticParticleFilter(scene.magnetic_map, filter_settings,
+                                 [*scene.origin_xy_m, 0.0], CLOUD_SIGMA_XY_M,
+                                 INITIAL_SIGMA_HEADING_RAD, rng, with_gamma=True)
+    sigma_mag = PAPER.sensors.sigma_mag_nt
+
+    def step(k: int) -> None:
+        cml.predict(speed, yaw_rate, dt, sigma_v, sigma_yaw_rate)
+        cml.update(scene.rel_xy_m, readings[k], sigma_mag, (k + 1) * radio_step_s())
+
+    step_s = mean_step_time(step, steps)
+    log(f"  filter step {1e3 * step_s:.3g} ms")
+    return {
+        "filter_step_ms": 1e3 * step_s,
+        "filter_settings": {"particles": settings.filter_particles, "uavs": scene.n_uavs,
+                            "steps": steps, "resampling": filter_settings.resampling},
+    }
+
+
+def ekf_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """One CRL EKF step for the group: a predict and a range update of one matching.
+
+    The two matchings ``(2i, 2i+1)`` and ``(2i+1, 2i+2 mod N)`` alternate. Figure: mean
+    milliseconds per step.
+    """
+    n = settings.ekf_uavs
+    scene = GroupScene.on_default_map(n)
+    rng = np.random.default_rng(SEED)
+    poses = np.column_stack([scene.origin_xy_m + scene.rel_xy_m, np.zeros(n)])
+    sigma_v, sigma_yaw_rate = odometry_sigmas()
+    crl = RangingEKF(poses, sigma_v, sigma_yaw_rate)
+    even = np.arange(n - n % 2)
+    matchings = [even.reshape(-1, 2), ((even + 1) % n).reshape(-1, 2)]
+    xy = poses[:, :2]
+    sigma_range = PAPER.sensors.sigma_range_m
+    # The group flies in formation, so the true ranges stay those of the start.
+    distances = [np.hypot(*(xy[pairs[:, 0]] - xy[pairs[:, 1]]).T) for pairs in matchings]
+    ranges = [distances[k % 2] + sigma_range * rng.standard_normal(len(matchings[k % 2]))
+              for k in range(settings.ekf_steps + 1)]
+    speed = np.full(n, PAPER.trajectory.speed_mean_mps)
+    yaw_rate = np.zeros(n)
+
+    def step(k: int) -> None:
+        crl.predict(speed, yaw_rate, radio_step_s())
+        crl.update_ranges(matchings[k % 2], ranges[k], sigma_range)
+
+    step_s = mean_step_time(step, settings.ekf_steps)
+    log(f"  EKF step {1e3 * step_s:.3g} ms")
+    return {
+        "ekf_step_ms": 1e3 * step_s,
+        "ekf_settings": {"uavs": n, "pairs": len(matchings[0]), "steps": settings.ekf_steps},
+    }
+
+
+def _max_abs_difference(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    """Largest ``|a - b|`` where both are finite (0 when none is)."""
+    finite = np.isfinite(a) & np.isfinite(b)
+    return float(np.max(np.abs(a[finite] - b[finite]), initial=0.0))

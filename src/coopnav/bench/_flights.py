@@ -1,0 +1,195 @@
+"""The whole-flight measurements: single trials, Monte Carlo throughput, start-up time.
+
+As in :mod:`coopnav.bench._cases`, each function is one measurement holding the only call of
+what it measures, and returns its figures with the settings they were measured with.
+"""
+
+from __future__ import annotations
+
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from coopnav.bench._scene import SEED
+from coopnav.bench._settings import BenchSettings, Log
+from coopnav.bench._timing import peak_rss_mb
+from coopnav.config import Config, resolve_config
+from coopnav.montecarlo import Backend, run_batch
+from coopnav.simulation import run_trial
+from coopnav.world import load_navigation_map
+
+#: Flight time of the untimed warm-up trial before each timed one, s: long enough to reach
+#: every kernel (a radio and a magnetometer step), so compilation and cache loads stay out.
+WARM_UP_S = 2.0
+#: Share of a trial between two progress lines on stderr.
+PROGRESS_SHARE = 0.1
+#: Group size of the scale measurement (issue 7: one tracked trial at N = 64).
+SCALE_UAVS = 64
+#: Group size of the single-trial measurements (issue 7: N = 16).
+TRIAL_UAVS = 16
+#: Worker counts of the Monte Carlo measurement; the speed-up is the second's over the first's.
+MC_WORKERS = (1, 2)
+#: The metric compared between the Monte Carlo batches (one value per trial).
+MC_METRIC = "mean_position_error_m"
+#: Arguments of the start-up measurement: a 1 s demo flight that writes no time series or
+#: plots, so the wall time is start-up plus a moment of flying.
+STARTUP_ARGS = ("run", "--set", "scenario.duration_s=1", "--set", "output.timeseries=false",
+                "--set", "output.plots=false", "--set", "output.particle_snapshots=0")
+
+
+def trial_config(n_uavs: int, mode: str, duration_s: float, particles: int) -> Config:
+    """The paper's baseline with group size, filter mode, flight time and particles set, and
+    no output files (``output.timeseries``, ``plots`` and ``particle_snapshots`` off)."""
+    return resolve_config(None, "paper", [
+        f"scenario.n_uavs={n_uavs}", f"scenario.duration_s={duration_s}",
+        f"filter.particles={particles}", f'filter.mode="{mode}"', "output.timeseries=false",
+        "output.plots=false", "output.particle_snapshots=0",
+    ])
+
+
+def progress_lines(label: str, log: Log) -> Callable[[int, int], None]:
+    """A ``run_trial`` progress callback that logs ``label: NN%`` every
+    :data:`PROGRESS_SHARE` of the trial."""
+    shown = [0.0]
+
+    def progress(step: int, steps: int) -> None:
+        share = step / steps if steps else 1.0
+        if share >= shown[0] + PROGRESS_SHARE:
+            shown[0] = share
+            log(f"  {label}: {share:.0%}")
+
+    return progress
+
+
+def timed_trial(n_uavs: int, mode: str, settings: BenchSettings, log: Log) -> float:
+    """Wall time of one trial, s, after an untimed :data:`WARM_UP_S` flight of the same kind."""
+    particles = settings.trial_particles
+    config = trial_config(n_uavs, mode, settings.trial_duration_s, particles)
+    navigation_map = load_navigation_map(config.map)
+    run_trial(trial_config(n_uavs, mode, WARM_UP_S, particles), SEED, navigation_map)
+    label = f"trial N={n_uavs} {mode}"
+    log(f"  {label}: {settings.trial_duration_s:g} s flight, {particles} particles")
+    start = time.perf_counter()
+    run_trial(config, SEED, navigation_map, progress=progress_lines(label, log))
+    wall_s = time.perf_counter() - start
+    log(f"  {label}: {wall_s:.3g} s")
+    return wall_s
+
+
+def trials(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """One trial each: N = 16 tracked, N = 16 per-vehicle, N = 64 tracked.
+
+    Figures: wall time (s) and real-time factor (flight s / wall s) of each, and the peak RSS
+    of this process right after the per-vehicle trial (MiB).
+    """
+    figures: dict[str, Any] = {}
+    for key, n_uavs, mode in (("trial_tracked", TRIAL_UAVS, "tracked"),
+                              ("trial_per_vehicle", TRIAL_UAVS, "per-vehicle"),
+                              ("trial_n64_tracked", SCALE_UAVS, "tracked")):
+        wall_s = timed_trial(n_uavs, mode, settings, log)
+        figures[f"{key}_s"] = wall_s
+        figures[f"{key}_real_time_factor"] = settings.trial_duration_s / wall_s
+        if mode == "per-vehicle":
+            figures["peak_rss_mb"] = peak_rss_mb()
+    figures["trial_settings"] = {"duration_s": settings.trial_duration_s,
+                                 "particles": settings.trial_particles, "preset": "paper",
+                                 "uavs": TRIAL_UAVS, "n64_uavs": SCALE_UAVS, "seed": SEED}
+    return figures
+
+
+def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """The same Monte Carlo batch with 1 worker (in this process) and with 2 worker processes.
+
+    Figures: trials per second of each, the speed-up of 2 workers, whether the two batches'
+    per-trial metrics are identical, and the peak RSS of the largest child process (MiB).
+
+    Raises
+    ------
+    RuntimeError
+        A trial of a batch failed: the throughput of failed trials means nothing.
+    """
+    count = settings.mc_trials
+    config = trial_config(settings.mc_uavs, "tracked", settings.mc_duration_s,
+                          settings.mc_particles)
+    run_trial(trial_config(settings.mc_uavs, "tracked", WARM_UP_S, settings.mc_particles), SEED,
+              load_navigation_map(config.map))
+    rates: dict[int, float] = {}
+    metrics: dict[int, np.ndarray] = {}
+    for workers in MC_WORKERS:
+        with tempfile.TemporaryDirectory(prefix="coopnav-bench-") as tmp:
+            folder = Path(tmp) / "batch"
+            start = time.perf_counter()
+            run_batch(config, count, folder, SEED, Backend(workers=workers))
+            wall_s = time.perf_counter() - start
+            metrics[workers] = _trial_metric(folder / "trials.parquet")
+        rates[workers] = count / wall_s
+        log(f"  {count} trials on {workers} worker(s): {wall_s:.3g} s")
+    one, two = MC_WORKERS
+    identical = bool(np.array_equal(metrics[one], metrics[two], equal_nan=True))
+    if not identical:
+        log(f"  warning: the batches' {MC_METRIC} differ between {one} and {two} workers")
+    return {
+        "mc_trials_per_s_1": rates[one],
+        "mc_trials_per_s_2": rates[two],
+        "mc_speedup_2_workers": rates[two] / rates[one],
+        "mc_metrics_identical": identical,
+        "peak_rss_children_mb": peak_rss_mb(resource.RUSAGE_CHILDREN),
+        "mc_settings": {"trials": count, "uavs": settings.mc_uavs,
+                        "duration_s": settings.mc_duration_s,
+                        "particles": settings.mc_particles, "mode": "tracked",
+                        "workers": list(MC_WORKERS), "seed": SEED},
+    }
+
+
+def startup(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """Wall time of ``coopnav run`` in a fresh interpreter, launch to exit, of a 1 s flight.
+
+    The last of ``startup_runs`` launches counts: the earlier ones fill numba's cache. It is an
+    upper bound on the time to the first step.
+
+    Raises
+    ------
+    RuntimeError
+        ``coopnav run`` failed.
+    """
+    walls = []
+    with tempfile.TemporaryDirectory(prefix="coopnav-bench-") as tmp:
+        for run in range(settings.startup_runs):
+            command = [sys.executable, "-c", "from coopnav.cli import app; app()",
+                       *STARTUP_ARGS, "--out", str(Path(tmp) / f"run-{run}")]
+            start = time.perf_counter()
+            done = subprocess.run(command, capture_output=True, text=True, check=False)
+            walls.append(time.perf_counter() - start)
+            if done.returncode != 0:
+                raise RuntimeError(f"coopnav run exited with {done.returncode}: "
+                                   f"{done.stderr.strip()[-2000:]}")
+            log(f"  coopnav run #{run + 1}: {walls[-1]:.3g} s")
+    return {
+        "startup_s": walls[-1],
+        "startup_first_s": walls[0],
+        "startup_settings": {"runs": settings.startup_runs,
+                             "command": " ".join(["coopnav", *STARTUP_ARGS])},
+    }
+
+
+def _trial_metric(table_path: Path) -> np.ndarray:
+    """:data:`MC_METRIC` of every trial of a batch table, in trial order.
+
+    Raises
+    ------
+    RuntimeError
+        A trial failed.
+    """
+    table = pq.read_table(table_path).sort_by("trial")
+    errors = [e for e in table.column("error").to_pylist() if e is not None]
+    if errors:
+        raise RuntimeError(f"{len(errors)} benchmark trials failed, first: {errors[0]}")
+    return np.asarray(table.column(MC_METRIC).to_numpy(zero_copy_only=False), dtype=np.float64)

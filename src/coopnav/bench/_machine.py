@@ -1,0 +1,59 @@
+"""A description of the machine and software a benchmark ran on, stored with its figures."""
+
+from __future__ import annotations
+
+import os
+import platform
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+
+CPUINFO = Path("/proc/cpuinfo")
+#: Environment variables that set thread pools (numba's, OpenMP's, the BLAS libraries').
+THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "NUMBA_THREADING_LAYER", "OMP_NUM_THREADS",
+                    "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def cpu_model(cpuinfo: Path = CPUINFO) -> str:
+    """The CPU's name: the first ``model name`` of ``cpuinfo`` (Linux), else what
+    :func:`platform.processor` says, else the machine type."""
+    try:
+        for line in cpuinfo.read_text(encoding="utf-8", errors="replace").splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and value.strip():
+                return value.strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def threading_layer() -> str:
+    """numba's threading layer; known only once a parallel kernel has run in this process."""
+    try:
+        return str(numba.threading_layer())
+    except ValueError:
+        return "not started (no parallel kernel has run)"
+
+
+def describe_machine() -> dict[str, Any]:
+    """Cores, CPU model, numba's threads and layer, OMP_WAIT_POLICY and the other thread
+    variables that are set, and the versions of Python, numpy, numba and coopnav."""
+    affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    return {
+        "cpu_model": cpu_model(),
+        "cores": os.cpu_count(),
+        "cores_available": len(affinity) if affinity is not None else os.cpu_count(),
+        "numba_threads": numba.get_num_threads(),
+        "numba_threading_layer": threading_layer(),
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+        "thread_variables": {name: os.environ[name] for name in THREAD_VARIABLES
+                             if name in os.environ},
+        "coopnav_version": metadata.version("coopnav"),
+        "numba_version": numba.__version__,
+        "numpy_version": np.__version__,
+        "python_version": platform.python_version(),
+        "platform": platform.platform(),
+    }

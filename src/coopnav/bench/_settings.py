@@ -1,0 +1,69 @@
+"""The sizes of a benchmark run: the full suite of issue 7, or the reduced ``--quick`` one."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+#: Where a measurement sends its progress lines (stderr from the command line).
+Log = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class BenchSettings:
+    """How much work each measurement does; recorded in the JSON next to its figures.
+
+    Attributes
+    ----------
+    quick
+        True for the reduced CI set, whose figures are not judged against the targets.
+    kernel_particles, kernel_uavs
+        Particles ``M`` and UAVs ``N`` of the weight-kernel measurement.
+    kernel_repeats
+        Timed calls of each kernel measurement; the best one counts.
+    interp_points
+        Points of the map-interpolation measurement.
+    filter_particles, filter_steps
+        Particles of the filter-step measurement and steps averaged over.
+    ekf_uavs, ekf_steps
+        Group size of the EKF-step measurement and steps averaged over.
+    trial_duration_s, trial_particles
+        Flight time (s) and particles per filter of the single-trial measurements.
+    mc_trials, mc_uavs, mc_duration_s, mc_particles
+        The Monte Carlo batch flown with 1 and with 2 workers.
+    startup_runs
+        ``coopnav run`` launches; the last one's wall time is the start-up figure.
+    """
+
+    quick: bool
+    kernel_particles: int
+    kernel_uavs: int
+    kernel_repeats: int
+    interp_points: int
+    filter_particles: int
+    filter_steps: int
+    ekf_uavs: int
+    ekf_steps: int
+    trial_duration_s: float
+    trial_particles: int
+    mc_trials: int
+    mc_uavs: int
+    mc_duration_s: float
+    mc_particles: int
+    startup_runs: int
+
+
+#: The suite of issue 7: the sizes its targets are set for.
+FULL = BenchSettings(
+    quick=False, kernel_particles=10_000, kernel_uavs=16, kernel_repeats=7,
+    interp_points=2_000_000, filter_particles=10_000, filter_steps=100, ekf_uavs=16,
+    ekf_steps=200, trial_duration_s=3600.0, trial_particles=10_000, mc_trials=8, mc_uavs=4,
+    mc_duration_s=600.0, mc_particles=2000, startup_runs=2,
+)
+#: ``--quick``: the same measurements, small enough for CI on a busy 2-core machine.
+QUICK = BenchSettings(
+    quick=True, kernel_particles=10_000, kernel_uavs=16, kernel_repeats=3,
+    interp_points=200_000, filter_particles=10_000, filter_steps=20, ekf_uavs=16, ekf_steps=50,
+    trial_duration_s=60.0, trial_particles=1000, mc_trials=4, mc_uavs=4, mc_duration_s=30.0,
+    mc_particles=500, startup_runs=2,
+)

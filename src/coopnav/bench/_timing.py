@@ -1,0 +1,61 @@
+"""Timing and memory primitives of the benchmark: best-of-R (on all numba threads or one),
+mean per step, peak RSS."""
+
+from __future__ import annotations
+
+import resource
+import sys
+import time
+from collections.abc import Callable
+
+import numba
+
+#: ``ru_maxrss`` units per MiB: kibibytes on Linux, bytes on macOS (getrusage(2)).
+RSS_UNITS_PER_MB = 1024 * 1024 if sys.platform == "darwin" else 1024
+
+
+def best_of(func: Callable[[], object], repeats: int) -> float:
+    """Shortest wall time of ``repeats`` calls of ``func``, s, after one untimed warm-up call.
+
+    The warm-up leaves numba's compilation (or cache load) and cold caches out; the minimum
+    is the least disturbed call on a shared machine.
+    """
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    func()
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        func()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def best_of_one_thread(func: Callable[[], object], repeats: int) -> float:
+    """:func:`best_of` with numba on one thread; its thread count is restored afterwards."""
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return best_of(func, repeats)
+    finally:
+        numba.set_num_threads(threads)
+
+
+def mean_step_time(step: Callable[[int], object], steps: int) -> float:
+    """Mean wall time of ``step(1) .. step(steps)``, s, after an untimed ``step(0)``.
+
+    For steps that move a state along (a filter), where repeating one call is not possible.
+    """
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    step(0)
+    start = time.perf_counter()
+    for k in range(1, steps + 1):
+        step(k)
+    return (time.perf_counter() - start) / steps
+
+
+def peak_rss_mb(who: int = resource.RUSAGE_SELF) -> float:
+    """Peak resident set size so far, MiB: of this process (``RUSAGE_SELF``) or of the largest
+    of its children that have ended and been waited for (``RUSAGE_CHILDREN``)."""
+    return resource.getrusage(who).ru_maxrss / RSS_UNITS_PER_MB

@@ -1,0 +1,75 @@
+"""``map-resolution``: N in {1, 4, 8, 16} on the 305 m map and the same map continued upward
+to 3050 m, a smoother map with less to match (SPEC section 6)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from coopnav.experiments._figures import plot_boxes, save_png_svg
+from coopnav.experiments._spec import (
+    Study,
+    metric_stat,
+    metric_values,
+    read_summary,
+    register,
+    write_tables,
+)
+from coopnav.experiments.group_size import PAPER_MEAN_M
+
+SIZES = (1, 4, 8, 16)
+#: Map altitudes, m: the paper's map and the map continued up tenfold. The authors' code
+#: uses 3005 m; the paper says 3050 m (SPEC section 6).
+ALTITUDES_M = (305.0, 3050.0)
+
+
+def case_label(altitude_m: float, n: int) -> str:
+    """Case label (folder name), e.g. ``3050m-n8``."""
+    return f"{altitude_m:g}m-n{n}"
+
+
+def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
+    """``table.md``/``table.csv`` (mean and std per N on both maps, their ratio) and the box
+    plots ``boxes`` (PNG, SVG) of the per-trial errors."""
+    low, high = ALTITUDES_M
+    rows = []
+    for n in SIZES:
+        summaries = {alt: read_summary(folders[case_label(alt, n)]) for alt in ALTITUDES_M
+                     if case_label(alt, n) in folders}
+        if not summaries:
+            continue
+        row: dict[str, object] = {"n_uavs": n}
+        for alt in ALTITUDES_M:
+            summary = summaries.get(alt, {})
+            row[f"trials_{alt:g}m"] = summary.get("trials_done")
+            row[f"mean_{alt:g}m_m"] = metric_stat(summary, "mean_position_error_m")
+            row[f"std_{alt:g}m_m"] = metric_stat(summary, "mean_position_error_m", "std")
+        a, b = row[f"mean_{low:g}m_m"], row[f"mean_{high:g}m_m"]
+        row["ratio"] = b / a if isinstance(a, float) and isinstance(b, float) and a else None
+        row[f"paper_mean_{low:g}m_m"] = PAPER_MEAN_M[n]
+        rows.append(row)
+    note = ("Error of the tracked UAV averaged over the flight, over trials, with the map at "
+            f"{low:g} m and continued up to {high:g} m (the UAVs fly at the map's altitude); "
+            "ratio = the smoother map's mean over the rougher's. The paper gives figures only "
+            f"at {low:g} m (Yang et al., 2020, Table 2); at {high:g} m it reports that the "
+            "error grows and that the group suffers less than a lone UAV (SPEC section 6).")
+    written = write_tables(rows, out_dir, "Map resolution: position error (m)", note)
+    groups = {f"N = {n}": {f"{alt:g} m": metric_values(folders[case_label(alt, n)],
+                                                      "mean_position_error_m")
+                           for alt in ALTITUDES_M if case_label(alt, n) in folders}
+              for n in SIZES}
+    groups = {key: boxes for key, boxes in groups.items() if boxes}
+    if groups:
+        fig = plot_boxes(groups, "tracked UAV's error averaged over the flight (m)",
+                         "Map resolution: min, quartiles, median, max")
+        written += save_png_svg(fig, out_dir, "boxes")
+    return written
+
+
+STUDY = register(Study(
+    name="map-resolution",
+    description="N in {1, 4, 8, 16} on the 305 m map and on it continued to 3050 m: box plots",
+    cases=[(case_label(alt, n), [f"scenario.n_uavs={n}", "estimator=cooperative",
+                                 f"map.altitude_m={alt!r}"])
+           for alt in ALTITUDES_M for n in SIZES],
+    report=report,
+))

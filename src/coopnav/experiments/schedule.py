@@ -1,0 +1,76 @@
+"""``schedule``: the paper's matchings against Knodel's and the full cycle for N in
+{4, 8, 16}: what the faster gossip buys."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from coopnav.comms import make_schedule, rounds_by_phase
+from coopnav.experiments._figures import plot_boxes, save_png_svg
+from coopnav.experiments._spec import (
+    Study,
+    metric_stat,
+    metric_values,
+    read_summary,
+    register,
+    write_tables,
+)
+from coopnav.experiments.group_size import PAPER_MEAN_M
+
+SIZES = (4, 8, 16)
+SCHEDULES = ("paper", "knodel", "full")
+
+
+def case_label(schedule: str, n: int) -> str:
+    """Case label (folder name), e.g. ``knodel-n8``."""
+    return f"{schedule}-n{n}"
+
+
+def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
+    """``table.md``/``table.csv`` (per N and schedule: gossip rounds, measured pairs, position
+    and distance errors) and the box plots ``boxes`` (PNG, SVG)."""
+    rows = []
+    for n in SIZES:
+        for name in SCHEDULES:
+            label = case_label(name, n)
+            if label not in folders:
+                continue
+            summary = read_summary(folders[label])
+            schedule = make_schedule(name, n)
+            rows.append({
+                "n_uavs": n,
+                "schedule": name,
+                "rounds": max(rounds_by_phase(schedule)),
+                "measured_pairs": len(schedule.measured_pairs),
+                "trials": summary["trials_done"],
+                "mean_m": metric_stat(summary, "mean_position_error_m"),
+                "std_m": metric_stat(summary, "mean_position_error_m", "std"),
+                "measured_m": metric_stat(summary, "distance_error_measured_m"),
+                "unmeasured_m": metric_stat(summary, "distance_error_unmeasured_m"),
+                "paper_mean_m": PAPER_MEAN_M[n] if name == "paper" else None,
+            })
+    note = ("rounds: radio steps until every UAV holds every other's reading, worst start; "
+            "measured_pairs: pairs that range directly. mean_m, std_m: error of the tracked UAV "
+            "averaged over the flight, over trials; measured_m, unmeasured_m: CRL distance "
+            "errors. paper_mean_m: Yang et al., 2020, Table 2 (paper schedule only).")
+    written = write_tables(rows, out_dir, "Schedule: gossip speed against error", note)
+    groups = {f"N = {n}": {name: metric_values(folders[case_label(name, n)],
+                                               "mean_position_error_m")
+                           for name in SCHEDULES if case_label(name, n) in folders}
+              for n in SIZES}
+    groups = {key: boxes for key, boxes in groups.items() if boxes}
+    if groups:
+        fig = plot_boxes(groups, "tracked UAV's error averaged over the flight (m)",
+                         "Schedules: min, quartiles, median, max")
+        written += save_png_svg(fig, out_dir, "boxes")
+    return written
+
+
+STUDY = register(Study(
+    name="schedule",
+    description="paper vs knodel vs full matchings for N in {4, 8, 16}: rounds, errors, box plots",
+    cases=[(case_label(name, n), [f"scenario.n_uavs={n}", "estimator=cooperative",
+                                  f'comms.schedule="{name}"'])
+           for n in SIZES for name in SCHEDULES],
+    report=report,
+))

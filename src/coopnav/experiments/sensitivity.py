@@ -1,0 +1,107 @@
+"""``sensitivity-velocity``, ``sensitivity-yaw-rate``, ``sensitivity-magnetic``: N = 8 with one
+sensor noise swept over the values of the authors' code (SPEC section 6)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from coopnav.experiments._figures import plot_cdfs, save_png_svg
+from coopnav.experiments._spec import (
+    Report,
+    Study,
+    metric_stat,
+    metric_values,
+    read_summary,
+    register,
+    write_tables,
+)
+
+#: Group size of every sensitivity sweep (the paper's baseline).
+N_UAVS = 8
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One swept sensor noise: its config key, values, baseline and the paper's verdicts."""
+
+    name: str
+    key: str
+    quantity: str
+    unit: str
+    values: Sequence[float]
+    baseline: float
+    #: Values at which the paper saw the method break down (Yang et al., 2020, sec. V;
+    #: SPEC section 6); it tolerated the others.
+    degraded: Sequence[float] = ()
+
+    def label(self, value: float) -> str:
+        """Case label (folder name) of one value, e.g. ``0.3mps``."""
+        return f"{value:g}{self.unit}"
+
+    def cases(self) -> list[tuple[str, list[str]]]:
+        """One N = 8 cooperative case per value."""
+        return [(self.label(v), [f"scenario.n_uavs={N_UAVS}", "estimator=cooperative",
+                                 f"{self.key}={float(v)!r}"]) for v in self.values]
+
+
+def sweep_report(sweep: Sweep) -> Report:
+    """The report of ``sweep``: a table per value and the CDFs with the baseline marked."""
+
+    def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
+        rows = []
+        for value in sweep.values:
+            label = sweep.label(value)
+            if label not in folders:
+                continue
+            summary = read_summary(folders[label])
+            rows.append({
+                sweep.quantity: value,
+                "baseline": "yes" if value == sweep.baseline else "",
+                "trials": summary["trials_done"],
+                "mean_m": metric_stat(summary, "mean_position_error_m"),
+                "std_m": metric_stat(summary, "mean_position_error_m", "std"),
+                "median_m": metric_stat(summary, "mean_position_error_m", "median"),
+                "p95_m": metric_stat(summary, "mean_position_error_m", "p95"),
+                "dr_mean_m": metric_stat(summary, "dr_mean_position_error_m"),
+                "paper": "degraded" if value in sweep.degraded else "tolerated",
+            })
+        note = (f"N = {N_UAVS}; error of the tracked UAV averaged over the flight, over trials. "
+                f"paper: the paper's verdict (Yang et al., 2020, sec. V; SPEC section 6): the "
+                f"method tolerated every value but {_listed(sweep)}.")
+        written = write_tables(rows, out_dir, f"Sensitivity to {sweep.quantity}", note)
+        series = {label: metric_values(folders[label], "mean_position_error_m")
+                  for label in map(sweep.label, sweep.values) if label in folders}
+        if series:
+            fig = plot_cdfs(series, "tracked UAV's error averaged over the flight (m)",
+                            f"Sensitivity to {sweep.quantity}, N = {N_UAVS}",
+                            baseline=sweep.label(sweep.baseline))
+            written += save_png_svg(fig, out_dir, "cdf")
+        return written
+
+    return report
+
+
+def _listed(sweep: Sweep) -> str:
+    return ", ".join(sweep.label(v) for v in sweep.degraded) or "none"
+
+
+#: The three sweeps of the authors' code (SPEC section 6).
+SWEEPS = (
+    Sweep("sensitivity-velocity", "sensors.sigma_v_mps", "sigma_v_mps", "mps",
+          (0.003, 0.03, 0.3, 3.0), 0.3, degraded=(3.0,)),
+    Sweep("sensitivity-yaw-rate", "sensors.sigma_yaw_rate_dps", "sigma_yaw_rate_dps", "dps",
+          (0.0005, 0.005, 0.05, 0.5), 0.005, degraded=(0.5,)),
+    Sweep("sensitivity-magnetic", "sensors.sigma_mag_nt", "sigma_mag_nt", "nT",
+          (1.0, 10.0, 50.0, 100.0), 10.0),
+)
+
+STUDIES = [register(Study(
+    name=sweep.name,
+    description=f"N = {N_UAVS}, {sweep.quantity} in "
+    f"{{{', '.join(f'{v:g}' for v in sweep.values)}}}: CDFs with the baseline "
+    f"{sweep.baseline:g} marked",
+    cases=sweep.cases(),
+    report=sweep_report(sweep),
+)) for sweep in SWEEPS]

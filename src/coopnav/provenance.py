@@ -1,0 +1,60 @@
+"""How a result folder came to be: ``history.jsonl``, one line per command that wrote to it.
+
+Each line holds the exact command, when it started and ended, how long it took, the coopnav
+version and the host, so a report can say how to repeat the folder and what it cost.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import shlex
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from coopnav.atomic import write_text
+
+HISTORY_FILE = "history.jsonl"
+
+
+def command_line(argv: list[str] | None = None) -> str:
+    """The command being run, as a shell line starting with ``coopnav``."""
+    args = sys.argv[1:] if argv is None else argv
+    return shlex.join(["coopnav", *args])
+
+
+class Invocation:
+    """One command writing into a folder: start it, then :meth:`record` it when done."""
+
+    def __init__(self, command: str | None = None) -> None:
+        self.command = command_line() if command is None else command
+        self.started = datetime.now(UTC)
+        self._clock = time.perf_counter()
+
+    def record(self, folder: Path, **extra: Any) -> Path:
+        """Append this invocation (and ``extra`` fields) to ``folder/history.jsonl``."""
+        from coopnav import __version__
+
+        entry = {
+            "command": self.command,
+            "started": self.started.isoformat(timespec="seconds"),
+            "finished": datetime.now(UTC).isoformat(timespec="seconds"),
+            "elapsed_s": round(time.perf_counter() - self._clock, 3),
+            "coopnav_version": __version__,
+            "host": platform.node(),
+            **extra,
+        }
+        path = Path(folder) / HISTORY_FILE
+        previous = path.read_text(encoding="utf-8") if path.is_file() else ""
+        return write_text(path, previous + json.dumps(entry) + "\n")
+
+
+def read_history(folder: Path) -> list[dict[str, Any]]:
+    """The entries of ``folder/history.jsonl``, oldest first (none if there is no file)."""
+    path = Path(folder) / HISTORY_FILE
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line]

@@ -1,0 +1,212 @@
+"""The body of a report for each kind of folder: run, Monte Carlo batch, study, all studies."""
+
+from __future__ import annotations
+
+import io
+import statistics
+from pathlib import Path
+from typing import Any
+
+from coopnav.provenance import HISTORY_FILE
+from coopnav.report._blocks import (
+    Block,
+    Bullets,
+    Code,
+    Figure,
+    Heading,
+    Paragraph,
+    Table,
+    format_cell,
+    format_seconds,
+    format_value,
+)
+from coopnav.report._read import (
+    BATCH_FILE,
+    STUDY_FILE,
+    SUMMARY_FILE,
+    read_csv,
+    read_json,
+    read_trials,
+    study_folders,
+)
+from coopnav.report._sections import config_blocks, figure_blocks, history_blocks, read_text
+
+#: Statistics of a metric in a batch's ``summary.json``, in table order.
+STATISTICS = ("count", "mean", "std", "median", "p5", "p25", "p75", "p95")
+#: The histogram of a batch's position error, written beside the report for report.md.
+HISTOGRAM_FILE = "report-histogram.png"
+#: Prefix of a study table's columns that hold the paper's values.
+PAPER_PREFIX = "paper_"
+
+
+def run_blocks(folder: Path, root: Path, level: int) -> list[Block]:
+    """One trial: its scalar metrics, config and plots."""
+    summary = read_json(folder / SUMMARY_FILE)
+    rows = [[key, format_value(value)] for key, value in summary.items()
+            if value is None or isinstance(value, str | int | float)]
+    blocks: list[Block] = [*config_blocks(folder, level), Heading("Metrics", level),
+                           Table(["metric", "value"], rows)]
+    blocks += figure_blocks(folder, root, level)
+    if (folder / "timeseries.nc").is_file():
+        blocks.append(Paragraph("The time series per UAV and step (truth, odometry, sensor "
+                                "readings, estimates, errors) are in timeseries.nc (netCDF)."))
+    return blocks
+
+
+def batch_blocks(folder: Path, level: int) -> list[Block]:
+    """A Monte Carlo batch: statistics of every metric, failed trials, trial times and the
+    histogram of the position error."""
+    summary = read_json(folder / SUMMARY_FILE)
+    batch = read_json(folder / BATCH_FILE)
+    blocks: list[Block] = [
+        Paragraph(f"{summary.get('trials_done', 0)} trials done, "
+                  f"{summary.get('trials_failed', 0)} failed; root seed "
+                  f"{format_value(batch.get('seed'))}, config sha256 "
+                  f"{format_value(batch.get('config_sha256'))}."),
+        *config_blocks(folder, level),
+        Heading("Metric statistics over the trials that did not fail", level),
+        Table(["metric", *STATISTICS],
+              [[name, *(format_value(stats.get(s)) for s in STATISTICS)]
+               for name, stats in summary.get("metrics", {}).items()]),
+    ]
+    trials = read_trials(folder)
+    if trials is None:
+        return [*blocks, Paragraph(f"No trials.parquet in {folder}.")]
+    if trials.failed:
+        blocks += [Heading("Failed trials", level),
+                   Table(["trial", "error"], [[str(t), e] for t, e in trials.failed])]
+    if trials.wall_time_s:
+        blocks.append(Paragraph(
+            f"Trial wall time: {format_seconds(sum(trials.wall_time_s))} in all, "
+            f"{format_seconds(statistics.fmean(trials.wall_time_s))} per trial on average "
+            f"over {len(trials.wall_time_s)} trials."))
+    if trials.errors_m:
+        blocks += [Heading("Figures", level),
+                   Figure(path=HISTOGRAM_FILE, data=_histogram_png(trials.errors_m),
+                          mime="image/png", generated=True,
+                          caption=f"mean_position_error_m over {len(trials.errors_m)} trials")]
+    return blocks
+
+
+def _histogram_png(errors_m: list[float]) -> bytes:
+    from matplotlib.figure import Figure as PlotFigure
+
+    figure = PlotFigure(figsize=(6.0, 3.5), layout="constrained")
+    ax = figure.add_subplot()
+    ax.hist(errors_m, bins="auto", color="tab:blue", edgecolor="white")
+    ax.set_xlabel("mean position error of the tracked UAV (m)")
+    ax.set_ylabel("trials")
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=100)
+    return buffer.getvalue()
+
+
+def study_blocks(folder: Path, root: Path, level: int) -> list[Block]:
+    """One of the paper's studies: its settings, table, comparison with the paper, figures
+    and cases."""
+    study = read_json(folder / STUDY_FILE)
+    settings = [
+        ["study", format_value(study.get("study"))],
+        ["seed", format_value(study.get("seed"))],
+        ["trials per case", format_value(study.get("trials"))],
+        ["flight time (s)", _or_paper(study.get("duration_s"))],
+        ["particles per filter", _or_paper(study.get("particles"))],
+        ["overrides of every case", format_value(study.get("overrides")) or "none"],
+        ["cases", format_value(study.get("cases"))],
+    ]
+    blocks: list[Block] = [Paragraph(str(study.get("description", ""))),
+                           Heading("Settings", level), Table(["setting", "value"], settings)]
+    blocks += _table_blocks(folder, level)
+    blocks += figure_blocks(folder, root, level)
+    blocks += _case_blocks(folder, [str(label) for label in study.get("cases", [])], level)
+    return blocks
+
+
+def _or_paper(value: Any) -> str:
+    return "the paper's" if value is None else format_value(value)
+
+
+def _table_blocks(folder: Path, level: int) -> list[Block]:
+    blocks: list[Block] = [Heading("Table", level)]
+    title, note = _table_title(folder / "table.md")
+    blocks += [Paragraph(text) for text in (title, note) if text]
+    path = folder / "table.csv"
+    if not path.is_file():
+        return [*blocks, Paragraph(f"No table.csv in {folder}: the study has written no "
+                                   "table yet.")]
+    header, *rows = read_csv(path) or [[]]
+    blocks.append(Table(header, [[format_cell(cell) for cell in row] for row in rows]))
+    return [*blocks, Heading("Comparison with the paper", level), *_comparison(header, rows)]
+
+
+def _table_title(path: Path) -> tuple[str, str]:
+    """The title and note above the pipe table of ``table.md`` (empty without the file)."""
+    if not path.is_file():
+        return "", ""
+    head = read_text(path).split("\n|", 1)[0].strip().splitlines()
+    title = " ".join(line.lstrip("#").strip() for line in head if line.startswith("#"))
+    note = " ".join(line.strip() for line in head if line.strip() and not line.startswith("#"))
+    return title, note
+
+
+def _comparison(header: list[str], rows: list[list[str]]) -> list[Block]:
+    """Each of our columns next to its ``paper_*`` column, with difference and ratio."""
+    pairs = [(header.index(name.removeprefix(PAPER_PREFIX)), i, name.removeprefix(PAPER_PREFIX))
+             for i, name in enumerate(header)
+             if name.startswith(PAPER_PREFIX) and name.removeprefix(PAPER_PREFIX) in header]
+    if not pairs:
+        return [Paragraph("The table has no paper_* columns to compare with.")]
+    lines = [[format_cell(row[0]), name, *_against(_number(row, ours_at), _number(row, paper_at))]
+             for row in rows for ours_at, paper_at, name in pairs]
+    return [Paragraph("Ours against the paper's values (the table's paper_* columns), row by "
+                      "row:"),
+            Table([header[0], "quantity", "ours", "paper", "ours - paper", "ours / paper"],
+                  lines)]
+
+
+def _against(ours: float | None, paper: float | None) -> list[str]:
+    """Cells ours, paper, their difference and their ratio (n/a where undefined)."""
+    if ours is None or paper is None:
+        return [format_value(ours), format_value(paper), "n/a", "n/a"]
+    ratio = format_value(ours / paper) if paper else "n/a"
+    return [format_value(ours), format_value(paper), format_value(ours - paper), ratio]
+
+
+def _number(row: list[str], at: int) -> float | None:
+    try:
+        return float(row[at])
+    except (IndexError, ValueError):
+        return None
+
+
+def _case_blocks(folder: Path, labels: list[str], level: int) -> list[Block]:
+    lines, configs = [], []
+    for label in labels:
+        case = folder / label
+        if not (case / SUMMARY_FILE).is_file():
+            lines.append(f"{label}: not run yet (no {label}/{SUMMARY_FILE})")
+            continue
+        summary = read_json(case / SUMMARY_FILE)
+        trials = read_trials(case)
+        wall = "" if trials is None or not trials.wall_time_s else (
+            f"; mean trial wall time {format_seconds(statistics.fmean(trials.wall_time_s))}")
+        lines.append(f"{label}: {summary.get('trials_done', 0)} trials done, "
+                     f"{summary.get('trials_failed', 0)} failed{wall}")
+        if (case / "config.toml").is_file():
+            configs.append(Code(read_text(case / "config.toml"), summary=f"{label}/config.toml"))
+    blocks: list[Block] = [Heading("Cases", level), Bullets(lines)]
+    if configs:
+        blocks += [Heading("Case configs", level), *configs]
+    return blocks
+
+
+def all_blocks(folder: Path, root: Path, level: int) -> list[Block]:
+    """Every study folder in ``folder``, one section each."""
+    blocks: list[Block] = []
+    for sub in study_folders(folder):
+        name = str(read_json(sub / STUDY_FILE).get("study", sub.name))
+        blocks += [Heading(f"Study {name} ({sub.name}/)", level),
+                   *study_blocks(sub, root, level + 1)]
+        if (sub / HISTORY_FILE).is_file():
+            blocks += history_blocks(sub, level + 1)
+    return blocks

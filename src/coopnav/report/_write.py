@@ -1,0 +1,74 @@
+"""Build a folder's report and write it as ``report.html`` and ``report.md``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from coopnav.atomic import write_atomic, write_text
+from coopnav.errors import CoopnavError
+from coopnav.report._blocks import Block, Figure, Heading, Paragraph
+from coopnav.report._html import render_html
+from coopnav.report._kinds import all_blocks, batch_blocks, run_blocks, study_blocks
+from coopnav.report._markdown import render_markdown
+from coopnav.report._read import folder_kind
+from coopnav.report._sections import history_blocks
+
+REPORT_HTML = "report.html"
+REPORT_MD = "report.md"
+#: What each kind of folder is, said at the top of its report.
+KIND_TEXT = {
+    "run": "A run folder: one trial flown by coopnav run.",
+    "mc": "A Monte Carlo folder: a batch of trials flown by coopnav mc.",
+    "study": "A study folder: one of the paper's studies, reproduced by coopnav reproduce.",
+    "all": "A folder of studies: the paper's studies, reproduced by coopnav reproduce all.",
+}
+
+
+def build_report(folder: Path) -> tuple[str, list[Block]]:
+    """The title and the blocks of the report of ``folder``.
+
+    Raises
+    ------
+    CoopnavError
+        ``folder`` is missing or not a result folder, or one of its files is unreadable.
+    """
+    folder = Path(folder)
+    kind = folder_kind(folder)
+    title = f"coopnav report: {folder.resolve().name}"
+    blocks: list[Block] = [Heading(title, 1), Paragraph(KIND_TEXT[kind]),
+                           Paragraph(f"Folder: {folder.resolve()}")]
+    if kind == "run":
+        blocks += run_blocks(folder, folder, 2)
+    elif kind == "mc":
+        blocks += batch_blocks(folder, 2)
+    elif kind == "study":
+        blocks += study_blocks(folder, folder, 2)
+    else:
+        blocks += all_blocks(folder, folder, 2)
+    return title, [*blocks, *history_blocks(folder, 2)]
+
+
+def write_report(folder: Path) -> tuple[Path, Path]:
+    """Write ``folder/report.html`` (self-contained) and ``folder/report.md`` atomically, and
+    the figures the report made for the Markdown to link; return the two report paths.
+
+    Raises
+    ------
+    CoopnavError
+        As :func:`build_report`, or the folder is not writable.
+    """
+    folder = Path(folder)
+    title, blocks = build_report(folder)
+    try:
+        for block in blocks:
+            if isinstance(block, Figure) and block.generated:
+                _write_bytes(folder / block.path, block.data)
+        return (write_text(folder / REPORT_HTML, render_html(title, blocks)),
+                write_text(folder / REPORT_MD, render_markdown(blocks)))
+    except OSError as err:
+        raise CoopnavError(f"{folder}: cannot write the report ({err.strerror}); make the "
+                           "folder writable") from None
+
+
+def _write_bytes(path: Path, data: bytes) -> Path:
+    return write_atomic(path, lambda tmp: tmp.write_bytes(data))

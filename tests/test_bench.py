@@ -1,0 +1,194 @@
+"""`coopnav bench`: the quick suite's JSON as CI reads it, and the pure helpers behind it.
+
+No test asserts a timing: the figures only have to be there, positive and finite.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numba
+import pytest
+
+from cli_helpers import assert_user_error, run
+from coopnav.bench import (
+    NOT_JUDGED,
+    PARTS,
+    QUICK,
+    TARGETS,
+    Target,
+    best_of,
+    best_of_one_thread,
+    format_table,
+    judge_targets,
+    mean_step_time,
+    parse_parts,
+    peak_rss_mb,
+)
+from coopnav.bench._machine import cpu_model
+from coopnav.errors import CoopnavError
+
+#: The figures issue 7 names, plus the extra ones of the brief.
+FIGURES = (
+    "kernel_updates_per_s", "numpy_updates_per_s", "kernel_speedup", "filter_step_ms",
+    "ekf_step_ms", "trial_tracked_s", "trial_per_vehicle_s", "trial_n64_tracked_s",
+    "mc_speedup_2_workers", "peak_rss_mb",
+    "kernel_1thread_updates_per_s", "kernel_float32_updates_per_s",
+    "trial_tracked_real_time_factor", "trial_per_vehicle_real_time_factor",
+    "trial_n64_tracked_real_time_factor", "mc_trials_per_s_1", "mc_trials_per_s_2",
+    "peak_rss_children_mb", "startup_s", "interp_points_per_s", "scipy_points_per_s",
+    "interp_speedup",
+)
+MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "numba_threads",
+           "numba_version", "numpy_version", "python_version", "omp_wait_policy")
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
+    """``coopnav bench --quick --json --out F``, run once: its JSON and F."""
+    out = tmp_path_factory.mktemp("bench") / "bench.json"
+    result = run("bench", "--quick", "--json", "--out", out)
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout), out
+
+
+def test_quick_json_has_every_figure_positive_and_finite(quick_run):
+    data, _ = quick_run
+    for key in FIGURES:
+        value = data[key]
+        assert isinstance(value, float) and math.isfinite(value) and value > 0, (key, value)
+
+
+def test_quick_json_describes_the_machine(quick_run):
+    machine = quick_run[0]["machine"]
+    assert set(MACHINE) <= set(machine)
+    assert machine["cores"] >= 1 and machine["cores_available"] >= 1
+    assert machine["cpu_model"]
+    assert not machine["numba_threading_layer"].startswith("not started")
+
+
+def test_quick_kernel_matches_the_reference(quick_run):
+    data, _ = quick_run
+    assert 0 <= data["kernel_max_abs_difference"] < 1e-6
+    assert 0 <= data["interp_max_abs_difference_nt"] < 1e-6
+    assert data["mc_metrics_identical"] is True
+
+
+def test_quick_run_records_its_settings_and_is_not_judged(quick_run):
+    data, _ = quick_run
+    assert data["quick"] is True
+    assert data["parts"] == list(PARTS)
+    assert data["trial_settings"]["duration_s"] == QUICK.trial_duration_s
+    assert data["trial_settings"]["particles"] == QUICK.trial_particles
+    assert data["kernel_settings"]["particles"] == QUICK.kernel_particles
+    assert data["mc_settings"]["trials"] == QUICK.mc_trials
+    assert data["targets"] == {"judged": False, "note": NOT_JUDGED, "figures": {}}
+
+
+def test_out_holds_the_printed_json(quick_run):
+    data, out = quick_run
+    assert json.loads(out.read_text(encoding="utf-8")) == data
+
+
+def test_table_shows_each_figure_and_the_quick_note(quick_run):
+    table = format_table(quick_run[0])
+    assert NOT_JUDGED in table
+    for key in FIGURES:
+        assert key in table
+    assert "trial_settings: duration_s=60" in table
+
+
+def test_table_of_a_full_run_shows_targets_met_and_not():
+    result = {"quick": False, "parts": ["kernel"], "kernel_speedup": 40.0,
+              "kernel_updates_per_s": 1e8, "kernel_settings": {"particles": 10}, "machine": {}}
+    result["targets"] = judge_targets(result, quick=False)
+    lines = format_table(result).splitlines()
+    assert "1 of 2 targets met" in lines[0]
+    rows = {line.split()[0]: line.split()[1:] for line in lines[2:] if line.strip()}
+    assert rows["kernel_speedup"] == ["40", ">=", "30", "yes"]
+    assert rows["kernel_updates_per_s"] == ["1e+08", ">=", "6e+08", "NO"]
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--only", "kernel,nope"], "unknown part nope"),
+    (["--only", ","], "unknown part (none)"),
+    (["--out", "bench.txt"], "must end in .json"),
+])
+def test_bad_options_are_user_errors(args, fragment):
+    assert_user_error(run("bench", "--quick", *args), fragment)
+
+
+def test_best_of_warms_up_then_returns_the_shortest_call():
+    calls = []
+    best = best_of(lambda: calls.append(1), repeats=4)
+    assert len(calls) == 5
+    assert 0 <= best < math.inf
+    with pytest.raises(ValueError, match="repeats"):
+        best_of(lambda: None, repeats=0)
+
+
+def test_best_of_one_thread_restores_the_thread_count():
+    before = numba.get_num_threads()
+    seen = []
+    best_of_one_thread(lambda: seen.append(numba.get_num_threads()), repeats=2)
+    assert seen == [1, 1, 1]
+    assert numba.get_num_threads() == before
+
+
+def test_mean_step_time_runs_an_untimed_first_step():
+    steps = []
+    mean = mean_step_time(steps.append, steps=3)
+    assert steps == [0, 1, 2, 3]
+    assert mean >= 0
+    with pytest.raises(ValueError, match="steps"):
+        mean_step_time(steps.append, steps=0)
+
+
+def test_judge_targets_compares_each_present_figure():
+    figures = {"kernel_speedup": 30.0, "trial_tracked_s": 15.5, "peak_rss_mb": 100.0}
+    judged = judge_targets(figures, quick=False)
+    assert judged["judged"] is True
+    assert judged["note"] == "2 of 3 targets met"
+    assert judged["figures"]["kernel_speedup"] == {"target": ">= 30", "value": 30.0,
+                                                   "met": True}
+    assert judged["figures"]["trial_tracked_s"]["met"] is False
+    assert "startup_s" not in judged["figures"]
+    assert judge_targets(figures, quick=True)["judged"] is False
+
+
+def test_targets_are_the_issues():
+    assert {t.figure for t in TARGETS} == {
+        "kernel_updates_per_s", "kernel_speedup", "trial_tracked_s", "trial_per_vehicle_s",
+        "trial_n64_tracked_s", "mc_speedup_2_workers", "peak_rss_mb", "startup_s"}
+    assert Target("startup_s", "<=", 3.0).met(3.0)
+    assert not Target("startup_s", "<=", 3.0).met(3.01)
+    assert Target("kernel_updates_per_s", ">=", 6e8).describe() == ">= 6e+08"
+
+
+def test_parse_parts_keeps_the_run_order():
+    assert parse_parts(None) == PARTS
+    assert parse_parts("ekf, kernel") == ("kernel", "ekf")
+    with pytest.raises(CoopnavError, match="unknown part gpu"):
+        parse_parts("kernel,gpu")
+
+
+def test_cpu_model_reads_cpuinfo_or_falls_back(tmp_path):
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text("processor\t: 0\nmodel name\t: Test CPU @ 3.0GHz\n", encoding="utf-8")
+    assert cpu_model(cpuinfo) == "Test CPU @ 3.0GHz"
+    assert cpu_model(tmp_path / "missing")
+
+
+def test_peak_rss_is_positive():
+    assert peak_rss_mb() > 0
+
+
+def test_only_runs_the_named_parts():
+    result = run("bench", "--quick", "--only", "ekf")
+    assert result.exit_code == 0, result.output
+    assert "ekf_step_ms" in result.stdout
+    assert "kernel_updates_per_s" not in result.stdout
+    assert "bench: ekf" in result.stderr
