@@ -151,12 +151,19 @@ def log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
     """
     m = px.size
     ny, nx = values.shape
+    flat = values.ravel()
     u_max = nx - 1.0
     v_max = ny - 1.0
+    # Unsigned node indices: numba then adds no negative-index wraparound, whose branch
+    # would keep the loop from vectorizing.
+    last_i = np.uint64(nx - 2)
+    last_k = np.uint64(ny - 2)
+    row = np.uint64(nx)
     for b in numba.prange((m + BLOCK - 1) // BLOCK):
         start = b * BLOCK
         size = min(BLOCK, m - start)
         total = np.zeros(size)
+        outside = np.zeros(size)
         cos_g = np.empty(size)
         sin_g = np.empty(size)
         u0 = np.empty(size)
@@ -170,31 +177,37 @@ def log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
             reading = readings[j]
             if math.isnan(reading):
                 continue
-            rx = rel_xy[j, 0]
-            ry = rel_xy[j, 1]
+            # The rotated offset, in grid cells: u = u0 + (cos rx - sin ry) / dx, and so on.
+            rx_u = rel_xy[j, 0] * inv_dx
+            ry_u = rel_xy[j, 1] * inv_dx
+            rx_v = rel_xy[j, 0] * inv_dy
+            ry_v = rel_xy[j, 1] * inv_dy
             weight = inv_two_sigma2[j]
             for q in range(size):
-                u = u0[q] + (cos_g[q] * rx - sin_g[q] * ry) * inv_dx
-                v = v0[q] + (sin_g[q] * rx + cos_g[q] * ry) * inv_dy
-                inside = u >= 0.0 and u <= u_max and v >= 0.0 and v <= v_max
-                # Off the map (or NaN) reads node (0, 0) and is discarded below.
+                u = u0[q] + cos_g[q] * rx_u - sin_g[q] * ry_u
+                v = v0[q] + sin_g[q] * rx_v + cos_g[q] * ry_v
+                inside = (u >= 0.0) & (u <= u_max) & (v >= 0.0) & (v <= v_max)
+                # Off the map (or NaN) reads node (0, 0) and is counted in ``outside``.
                 u = u if inside else 0.0
                 v = v if inside else 0.0
-                i = min(int(u), nx - 2)
-                k = min(int(v), ny - 2)
-                tx = u - i
-                ty = v - k
-                v00 = values[k, i]
-                v01 = values[k, i + 1]
-                v10 = values[k + 1, i]
-                v11 = values[k + 1, i + 1]
+                i = min(np.uint64(u), last_i)
+                k = min(np.uint64(v), last_k)
+                tx = u - float(i)
+                ty = v - float(k)
+                node = k * row + i
+                v00 = flat[node]
+                v01 = flat[node + np.uint64(1)]
+                v10 = flat[node + row]
+                v11 = flat[node + row + np.uint64(1)]
                 bottom = v00 + tx * (v01 - v00)
                 top = v10 + tx * (v11 - v10)
                 residual = reading - (bottom + ty * (top - bottom))
-                # A NaN node (a hole in the map) makes the term NaN: -inf below as well.
-                total[q] = total[q] - residual * residual * weight if inside else -math.inf
+                total[q] -= residual * residual * weight
+                outside[q] += 0.0 if inside else 1.0
         for q in range(size):
-            out[start + q] = -math.inf if math.isnan(total[q]) else total[q]
+            # A NaN node (a hole in the map) makes the total NaN: -inf as well.
+            value = total[q]
+            out[start + q] = -math.inf if (outside[q] > 0.0 or math.isnan(value)) else value
 
 
 @numba.njit(parallel=True, cache=True)
