@@ -42,7 +42,7 @@ def cloud(grid):
     readings = reference.bilinear(grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy,
                                   truth[:, 0], truth[:, 1]) + rng.normal(0, 10, N_UAVS)
     inv_two_sigma2 = 0.5 / rng.uniform(5, 20, N_UAVS) ** 2
-    return px, py, pgamma, rel, readings, inv_two_sigma2
+    return px, py, np.cos(pgamma), np.sin(pgamma), rel, readings, inv_two_sigma2
 
 
 def _grid_args(grid):
@@ -66,15 +66,15 @@ def test_log_likelihood_matches_reference(cloud, grid):
 
 
 def test_nan_reading_is_left_out(cloud, grid):
-    px, py, pgamma, rel, readings, inv = cloud
+    px, py, cos_g, sin_g, rel, readings, inv = cloud
     with_nan = readings.copy()
     with_nan[[2, 9]] = np.nan
     keep = np.isfinite(with_nan)
     out = np.empty(M)
-    kernels.log_likelihood(px, py, pgamma, rel, with_nan, inv, *_grid_args(grid), out)
+    kernels.log_likelihood(px, py, cos_g, sin_g, rel, with_nan, inv, *_grid_args(grid), out)
     fewer = np.empty(M)
-    kernels.log_likelihood(px, py, pgamma, np.ascontiguousarray(rel[keep]), with_nan[keep],
-                           inv[keep], *_grid_args(grid), fewer)
+    kernels.log_likelihood(px, py, cos_g, sin_g, np.ascontiguousarray(rel[keep]),
+                           with_nan[keep], inv[keep], *_grid_args(grid), fewer)
     np.testing.assert_array_equal(out, fewer)
 
 
@@ -83,7 +83,7 @@ def test_single_uav_without_rotation_is_one_gaussian_term(grid):
     py = np.array([6000.0, 2000.0, 100.0])
     inside = reference.bilinear(*_grid_args(grid), px, py)
     out = np.empty(3)
-    kernels.log_likelihood(px, py, np.zeros(3), np.zeros((1, 2)), np.array([50.0]),
+    kernels.log_likelihood(px, py, np.ones(3), np.zeros(3), np.zeros((1, 2)), np.array([50.0]),
                            np.array([0.005]), *_grid_args(grid), out)
     np.testing.assert_allclose(out[:2], -0.005 * (50.0 - inside[:2]) ** 2, rtol=1e-14)
     assert out[2] == -np.inf
@@ -109,11 +109,16 @@ def test_propagate_matches_reference(with_gamma):
     noise = noise[: 4 + int(with_gamma)]
     expected = reference.propagate(*state, speed, yaw_rate, 0.1, noise, 3.0, 1e-3, 2e-5)
     got = [a.copy() for a in state]
-    kernels.propagate(*got, speed, yaw_rate, 0.1, KEY, 3.0, 1e-3, 2e-5, with_gamma)
+    trig = np.vstack([np.cos(state[2]), np.sin(state[2]), np.cos(state[3]), np.sin(state[3])])
+    kernels.propagate(*got, trig, speed, yaw_rate, 0.1, KEY, 3.0, 1e-3, 2e-5, with_gamma)
     for g, e in zip(got, expected, strict=True):
         np.testing.assert_allclose(g, e, rtol=RTOL, atol=0)
     if not with_gamma:
         np.testing.assert_array_equal(got[3], state[3])
+    # The kept cosines and sines are those of the new angles.
+    angles = np.vstack([got[2], got[2], got[3], got[3]])
+    np.testing.assert_allclose(trig[::2], np.cos(angles[::2]), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(trig[1::2], np.sin(angles[1::2]), rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("rows", [1, 5])
@@ -182,13 +187,15 @@ def test_kernels_are_bit_identical_across_thread_counts(cloud, grid, restore_thr
     for threads in (1, 2):
         numba.set_num_threads(threads)
         rng = np.random.default_rng(21)
-        px, py, pgamma = (a.copy() for a in cloud[:3])
+        px, py = (a.copy() for a in cloud[:2])
+        pgamma = np.arctan2(cloud[3], cloud[2])
         heading = np.zeros(M)
+        trig = np.vstack([np.ones(M), np.zeros(M), cloud[2], cloud[3]])
         for _ in range(5):
             speed, yaw_rate = _odometry(rng, 2)
-            kernels.propagate(px, py, heading, pgamma, speed, yaw_rate, 0.1,
+            kernels.propagate(px, py, heading, pgamma, trig, speed, yaw_rate, 0.1,
                               rng.integers(2**64, dtype=np.uint64), 3.0, 1e-3, 2e-5, True)
         out = np.empty(M)
-        kernels.log_likelihood(px, py, pgamma, *cloud[3:], *_grid_args(grid), out)
-        results.append(np.concatenate([px, py, heading, pgamma, out]))
+        kernels.log_likelihood(px, py, trig[2], trig[3], *cloud[4:], *_grid_args(grid), out)
+        results.append(np.concatenate([px, py, heading, pgamma, trig.ravel(), out]))
     np.testing.assert_array_equal(results[0], results[1])

@@ -56,20 +56,22 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
     scene = GroupScene.on_default_map(n)
     rng = np.random.default_rng(SEED)
     px, py, pgamma = scene.cloud(rng, m)
+    # The filter keeps each particle's cos and sin of gamma; both sides get them.
+    cos_g, sin_g = np.cos(pgamma), np.sin(pgamma)
     readings = scene.readings(rng)
     inv_two_sigma2 = np.full(n, 0.5 / PAPER.sensors.sigma_mag_nt**2)
     rel_xy = np.ascontiguousarray(scene.rel_xy_m)
     out = np.empty(m)
 
     def compiled(grid: KernelGrid) -> Callable[[], None]:
-        return lambda: kernels.log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
-                                              grid.values, grid.x0_m, grid.y0_m, grid.inv_dx,
-                                              grid.inv_dy, out)
+        return lambda: kernels.log_likelihood(px, py, cos_g, sin_g, rel_xy, readings,
+                                              inv_two_sigma2, grid.values, grid.x0_m,
+                                              grid.y0_m, grid.inv_dx, grid.inv_dy, out)
 
     def numpy_reference(grid: KernelGrid) -> NDArray[np.float64]:
-        return reference.log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
-                                        grid.values, grid.x0_m, grid.y0_m, grid.inv_dx,
-                                        grid.inv_dy)
+        return reference.log_likelihood(px, py, cos_g, sin_g, rel_xy, readings,
+                                        inv_two_sigma2, grid.values, grid.x0_m, grid.y0_m,
+                                        grid.inv_dx, grid.inv_dy)
 
     grid64 = scene.magnetic_map.kernel_grid(np.float64)
     grid32 = scene.magnetic_map.kernel_grid(np.float32)

@@ -119,7 +119,7 @@ def standard_normals(key, out):
 
 
 @numba.njit(parallel=True, cache=True)
-def log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
+def log_likelihood(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_two_sigma2,
                    values, x0, y0, inv_dx, inv_dy, out):
     """Log-likelihood of the group's magnetic readings for every particle, into ``out``.
 
@@ -134,8 +134,11 @@ def log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
 
     Parameters
     ----------
-    px, py, pgamma
-        ``(M,)`` particle positions (m) and group rotations (rad).
+    px, py
+        ``(M,)`` particle positions (m).
+    cos_gamma, sin_gamma
+        ``(M,)`` cosine and sine of each particle's group rotation (kept by
+        :func:`propagate`).
     rel_xy
         ``(N, 2)`` position of each UAV relative to the filter's own (m), ``(0, 0)`` for itself.
     readings
@@ -164,13 +167,11 @@ def log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
         size = min(BLOCK, m - start)
         total = np.zeros(size)
         outside = np.zeros(size)
-        cos_g = np.empty(size)
-        sin_g = np.empty(size)
+        cos_g = cos_gamma[start:start + size]
+        sin_g = sin_gamma[start:start + size]
         u0 = np.empty(size)
         v0 = np.empty(size)
         for q in range(size):
-            cos_g[q] = math.cos(pgamma[start + q])
-            sin_g[q] = math.sin(pgamma[start + q])
             u0[q] = (px[start + q] - x0) * inv_dx
             v0[q] = (py[start + q] - y0) * inv_dy
         for j in range(readings.size):
@@ -211,7 +212,7 @@ def log_likelihood(px, py, pgamma, rel_xy, readings, inv_two_sigma2,
 
 
 @numba.njit(parallel=True, cache=True)
-def propagate(px, py, ph, pg, speed, yaw_rate, dt, key, sigma_v, sigma_w, sigma_gamma,
+def propagate(px, py, ph, pg, trig, speed, yaw_rate, dt, key, sigma_v, sigma_w, sigma_gamma,
               step_gamma):
     """Move every particle in place through ``K`` odometry samples, then step ``gamma``.
 
@@ -229,6 +230,10 @@ def propagate(px, py, ph, pg, speed, yaw_rate, dt, key, sigma_v, sigma_w, sigma_
     ----------
     px, py, ph, pg
         ``(M,)`` particle x, y (m), heading and gamma (rad), updated in place.
+    trig
+        ``(4, M)`` cos and sin of the heading, cos and sin of gamma, updated to the new
+        values (the heading's come free with the motion; the weights and the circular means
+        reuse them all).
     speed, yaw_rate
         ``(K,)`` measured speed (m/s) and yaw rate (rad/s), in time order.
     dt
@@ -247,13 +252,22 @@ def propagate(px, py, ph, pg, speed, yaw_rate, dt, key, sigma_v, sigma_w, sigma_
         y = py[p]
         heading = ph[p]
         first = p * rows
+        cos_h = trig[0, p]
+        sin_h = trig[1, p]
         for k in range(n_samples):
             v = speed[k] + sigma_v * normal_draw(key, first + 2 * k)
             heading += dt * (yaw_rate[k] + sigma_w * normal_draw(key, first + 2 * k + 1))
-            x += dt * v * math.cos(heading)
-            y += dt * v * math.sin(heading)
+            cos_h = math.cos(heading)
+            sin_h = math.sin(heading)
+            x += dt * v * cos_h
+            y += dt * v * sin_h
         px[p] = x
         py[p] = y
         ph[p] = heading
+        trig[0, p] = cos_h
+        trig[1, p] = sin_h
         if step_gamma:
-            pg[p] += sigma_gamma * normal_draw(key, first + 2 * n_samples)
+            gamma = pg[p] + sigma_gamma * normal_draw(key, first + 2 * n_samples)
+            pg[p] = gamma
+            trig[2, p] = math.cos(gamma)
+            trig[3, p] = math.sin(gamma)

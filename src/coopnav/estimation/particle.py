@@ -50,6 +50,8 @@ RESPREAD_MAX_M = 5000.0
 
 _STATE_NAMES = ("x", "y", "heading", "gamma")
 _ANGLES = (2, 3)
+#: Rows of the particle array holding cos heading, sin heading, cos gamma and sin gamma.
+_TRIG = slice(4, 8)
 
 
 class FilterEvent(NamedTuple):
@@ -168,8 +170,14 @@ class MagneticParticleFilter:
         self._collapse_ess = min(COLLAPSED_ESS, 0.5 * m)
         sigmas = np.array([initial_sigma_xy_m, initial_sigma_xy_m, initial_sigma_heading_rad,
                            initial_sigma_gamma_rad if with_gamma else 0.0])
-        self._state = np.array([*pose, 0.0])[:, None] + sigmas[:, None] * rng.standard_normal(
+        # Rows x, y, heading, gamma, then cos and sin of heading and of gamma (_TRIG): the
+        # propagation keeps them, the weights and the circular means reuse them, and
+        # resampling carries them along with the particles.
+        self._state = np.empty((8, m))
+        self._state[:4] = np.array([*pose, 0.0])[:, None] + sigmas[:, None] * rng.standard_normal(
             (4, m))
+        heading, gamma = self._state[2], self._state[3]
+        self._state[_TRIG] = np.cos(heading), np.sin(heading), np.cos(gamma), np.sin(gamma)
         self._spare = np.empty_like(self._state)
         self._noise = np.empty((0, m))
         self._log_likelihood = np.empty(m)
@@ -201,8 +209,9 @@ class MagneticParticleFilter:
                              f"{yaw_rate.size}")
         key = self._rng.integers(2**64, dtype=np.uint64)
         scale = self.settings.process_noise_scale
-        x, y, heading, gamma = self._state
-        kernels.propagate(x, y, heading, gamma, speed, yaw_rate, float(dt_s), key,
+        x, y, heading, gamma = self._state[:4]
+        kernels.propagate(x, y, heading, gamma, self._state[_TRIG], speed, yaw_rate,
+                          float(dt_s), key,
                           scale * sigma_v_mps, scale * sigma_yaw_rate_rps,
                           self.settings.gamma_sigma_rad, self.with_gamma)
 
@@ -233,9 +242,11 @@ class MagneticParticleFilter:
         if not used.any():
             return
         likelihood_sigma = self.settings.likelihood_sigma_scale * sigma[used]
-        x, y, _, gamma = self._state
+        x, y = self._state[:2]
+        cos_gamma, sin_gamma = self._state[_TRIG][2:]
         grid = self._grid
-        kernels.log_likelihood(x, y, gamma, np.ascontiguousarray(rel[used]), readings[used],
+        kernels.log_likelihood(x, y, cos_gamma, sin_gamma, np.ascontiguousarray(rel[used]),
+                               readings[used],
                                0.5 / likelihood_sigma**2, grid.values, grid.x0_m, grid.y0_m,
                                grid.inv_dx, grid.inv_dy, self._log_likelihood)
         log_w = self._log_w + self._log_likelihood
@@ -263,8 +274,10 @@ class MagneticParticleFilter:
         Angles are circular means, in (-pi, pi].
         """
         mean = self._state[: self.n_states] @ self._weights
-        for row in _ANGLES[: self.n_states - 2]:
-            mean[row] = _circular_mean(self._state[row], self._weights)
+        cos_h, sin_h, cos_g, sin_g = self._state[_TRIG] @ self._weights
+        mean[2] = math.atan2(sin_h, cos_h)
+        if self.n_states > 3:
+            mean[3] = math.atan2(sin_g, cos_g)
         return mean
 
     def covariance(self) -> NDArray[np.float64]:
@@ -341,7 +354,3 @@ class MagneticParticleFilter:
 def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
     """Angles wrapped into (-pi, pi]."""
     return np.asarray(-(np.mod(np.pi - angle, 2.0 * np.pi) - np.pi))
-
-
-def _circular_mean(angle: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
-    return math.atan2(float(np.sin(angle) @ weights), float(np.cos(angle) @ weights))

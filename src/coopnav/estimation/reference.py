@@ -28,7 +28,8 @@ def bilinear(values: NDArray[np.floating], x0: float, y0: float, inv_dx: float, 
 
 
 def log_likelihood(px: NDArray[np.float64], py: NDArray[np.float64],
-                   pgamma: NDArray[np.float64], rel_xy: NDArray[np.float64],
+                   cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
+                   rel_xy: NDArray[np.float64],
                    readings: NDArray[np.float64], inv_two_sigma2: NDArray[np.float64],
                    values: NDArray[np.floating], x0: float, y0: float,
                    inv_dx: float, inv_dy: float) -> NDArray[np.float64]:
@@ -36,8 +37,8 @@ def log_likelihood(px: NDArray[np.float64], py: NDArray[np.float64],
     used = ~np.isnan(readings)
     rx = rel_xy[used, 0][None, :]
     ry = rel_xy[used, 1][None, :]
-    cos_g = np.cos(pgamma)[:, None]
-    sin_g = np.sin(pgamma)[:, None]
+    cos_g = cos_gamma[:, None]
+    sin_g = sin_gamma[:, None]
     xj = px[:, None] + cos_g * rx - sin_g * ry
     yj = py[:, None] + sin_g * rx + cos_g * ry
     residual = readings[used][None, :] - bilinear(values, x0, y0, inv_dx, inv_dy, xj, yj)

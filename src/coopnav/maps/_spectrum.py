@@ -13,7 +13,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import windows
 
 from coopnav.errors import CoopnavError
 
@@ -187,6 +186,9 @@ def _checked_grid(values: ArrayLike, dx_m: float, dy_m: float) -> NDArray[np.flo
 
 
 def _taper_weights(shape: tuple[int, int], taper: str, tukey_alpha: float) -> NDArray[np.float64]:
+    # scipy.signal takes most of a second to import; only a tapered spectrum needs it.
+    from scipy.signal import windows
+
     ny, nx = shape
     if taper == "none":
         return np.ones(shape)
