@@ -19,3 +19,19 @@ def shared_maps() -> Path:
 def kansas_dir(shared_maps: Path) -> Path:
     """The MagNav.jl Kansas 305 m grid folder (CSV files and map.h5)."""
     return shared_maps / "kansas-305m"
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """Write and print how many bad inputs the property tests tried (tests/bad_inputs.py)."""
+    import json
+
+    from bad_inputs import COUNTS
+
+    if not COUNTS:
+        return
+    base = config._tmp_path_factory.getbasetemp()
+    (base / "bad-input-counts.json").write_text(json.dumps(dict(COUNTS), indent=2) + "\n")
+    terminalreporter.write_line(
+        f"bad inputs tried: {sum(COUNTS.values())} in {len(COUNTS)} property tests "
+        f"(per test: {base / 'bad-input-counts.json'})"
+    )

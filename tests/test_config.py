@@ -355,7 +355,7 @@ NUMERIC_KEYS = [
     ("sensors.per_uav.0.sigma_range_m", False, 0.0, True, math.inf, False),
     ("comms.loss_probability", False, 0.0, True, 1.0, False),
     ("vehicle.max_steer_deg", False, 0.0, False, 90.0, False),
-    ("filter.particles", True, 1, True, math.inf, False),
+    ("filter.particles", True, 1, True, 1_000_000, True),
     ("map.altitude_m", False, 0.0, True, math.inf, False),
 ]
 

@@ -94,6 +94,7 @@ def run(
 
     from coopnav.config import resolve_config
     from coopnav.metrics import summarize
+    from coopnav.montecarlo._engine import MAX_SEED
     from coopnav.provenance import Invocation
     from coopnav.results import write_run
     from coopnav.simulation import run_trial
@@ -101,6 +102,8 @@ def run(
 
     if out.exists() and not out.is_dir():
         raise CoopnavError(f"--out {out}: exists and is not a folder")
+    if not 0 <= seed <= MAX_SEED:
+        raise CoopnavError(f"--seed {seed}: must be between 0 and {MAX_SEED}")
     invocation = Invocation()
     if preset is None and config_file is None:
         preset = "demo"
@@ -185,15 +188,15 @@ def mc(
     """
 
     from coopnav.config import resolve_config
-    from coopnav.montecarlo import BatchProgress, run_batch
+    from coopnav.montecarlo import BatchProgress, dask_session, run_batch
     from coopnav.provenance import Invocation
 
     invocation = Invocation()
     if preset is None and config_file is None:
         preset = "demo"
     config = resolve_config(config_file, preset, overrides)
-    backend = _backend(workers, scheduler, cluster)
-    with _trials_bar() as bar:
+    # The scheduler is reached before the batch folder is made: a bad address leaves nothing.
+    with dask_session(_backend(workers, scheduler, cluster)) as backend, _trials_bar() as bar:
         task = bar.add_task(f"trials ({backend.describe()})", total=trials, failed=0)
 
         def show(state: BatchProgress) -> None:
@@ -480,6 +483,12 @@ _TABLE_COLUMNS = (
 )
 
 
+#: Largest group in ``comms table``: the config's largest (``scenario.n_uavs``).
+MAX_TABLE_SIZE = 1024
+#: Most steps ``comms table --steps`` simulates per size and schedule.
+MAX_TABLE_STEPS = 1_000_000
+
+
 def _parse_sizes(text: str) -> list[int]:
     """``"2-20"``, ``"8"`` or ``"4,8,16"`` (items may be ranges) -> sorted group sizes."""
     sizes: set[int] = set()
@@ -487,12 +496,12 @@ def _parse_sizes(text: str) -> list[int]:
         for item in text.split(","):
             low, _, high = item.strip().partition("-")
             first, last = int(low), int(high or low)
-            if not 1 <= first <= last:
+            if not 1 <= first <= last <= MAX_TABLE_SIZE:
                 raise ValueError
             sizes.update(range(first, last + 1))
     except ValueError:
         raise CoopnavError(f"--sizes {text!r}: expected N, A-B or a comma list of them, "
-                           "with 1 <= A <= B") from None
+                           f"with 1 <= A <= B <= {MAX_TABLE_SIZE}") from None
     return sorted(sizes)
 
 
@@ -537,8 +546,8 @@ def comms_table(
                            "(custom schedules come from a config file)")
     if not 0.0 <= loss < 1.0:
         raise CoopnavError(f"--loss {loss:g}: a link failure probability must be in [0, 1)")
-    if steps is not None and steps < 1:
-        raise CoopnavError(f"--steps {steps}: must be at least 1")
+    if steps is not None and not 1 <= steps <= MAX_TABLE_STEPS:
+        raise CoopnavError(f"--steps {steps}: must be between 1 and {MAX_TABLE_STEPS:,}")
     if seed < 0:
         raise CoopnavError(f"--seed {seed}: must be >= 0")
     out = None if plot is None else _output_path(plot, (".png",))

@@ -7,6 +7,7 @@ SPEC.md section 5), so ``Config()`` *is* the ``paper`` preset.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
@@ -39,6 +40,13 @@ class Section(BaseModel):
                 and cls.model_fields[info.field_name].annotation is not bool:
             raise ValueError("expected a number or a name, not true/false")
         return value
+
+
+#: Fastest odometry, Hz: the simulation steps at this rate (the paper's is 10 Hz); the
+#: ranging and magnetometer rates divide it.
+MAX_RATE_HZ = 1000.0
+#: Most particles per filter: 100 times the paper's 10,000, a few GB over a group of eight.
+MAX_PARTICLES = 1_000_000
 
 
 class ScenarioConfig(Section):
@@ -108,7 +116,8 @@ class SensorOverride(Section):
 class SensorsConfig(SensorNoise):
     """Rates and noises of odometry, ranging and magnetometer (paper section IV)."""
 
-    odometry_rate_hz: float = Field(10.0, gt=0, description="speed and yaw-rate rate")
+    odometry_rate_hz: float = Field(10.0, gt=0, le=MAX_RATE_HZ,
+                                    description="speed and yaw-rate rate")
     range_rate_hz: float = Field(5.0, gt=0, description="ranging and radio rate")
     mag_rate_hz: float = Field(5.0, gt=0, description="magnetometer rate")
     per_uav: dict[int, SensorOverride] = Field(
@@ -119,13 +128,14 @@ class SensorsConfig(SensorNoise):
     def _rates_divide(self) -> SensorsConfig:
         for name in ("range_rate_hz", "mag_rate_hz"):
             ratio = self.odometry_rate_hz / getattr(self, name)
-            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            # A tiny rate (5e-324 Hz) makes the ratio infinite, which round() cannot take.
+            if not math.isfinite(ratio) or ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
                 raise ValueError(
                     f"{name} must divide odometry_rate_hz ({self.odometry_rate_hz:g} Hz) a whole "
                     "number of times"
                 )
         ratio = self.range_rate_hz / self.mag_rate_hz
-        if abs(ratio - round(ratio)) > 1e-9:
+        if not math.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("mag_rate_hz must divide range_rate_hz: magnetometer readings "
                              "travel in the radio packets")
         return self
@@ -188,7 +198,8 @@ class FilterConfig(Section):
     the measurements behind them are documented in the README.
     """
 
-    particles: int = Field(10000, ge=1, description="particles per filter (paper: 10,000)")
+    particles: int = Field(10000, ge=1, le=MAX_PARTICLES,
+                           description="particles per filter (paper: 10,000)")
     mode: Literal["per-vehicle", "tracked"] = Field(
         "per-vehicle", description="per-vehicle: every UAV runs its filters (the paper); "
         "tracked: only the tracked UAV does, the others are placed by relative positions"
@@ -218,6 +229,109 @@ class FilterConfig(Section):
     initial_sigma_heading_deg: float = Field(
         0.1, ge=0, description="heading uncertainty at GNSS loss"
     )
+    range_gate_probability: float | None = Field(
+        None, gt=0, lt=1, description="EKF innovation gate: a range beyond this chi-square "
+        "(1 dof) quantile is rejected; none: every range is used (the paper)"
+    )
+    likelihood: Literal["gaussian", "student-t"] = Field(
+        "gaussian", description="magnetic likelihood of the particle filter: gaussian (the "
+        "paper) or the heavy-tailed student-t (robust to outliers and map error)"
+    )
+    likelihood_dof: float = Field(
+        4.0, gt=0, description="with likelihood = student-t: its degrees of freedom"
+    )
+
+
+class RangeOutliers(Section):
+    """Heavy-tailed range outliers: with probability ``rate`` a range gains an error of
+    ``sigma_m`` times a Student-t draw of ``dof`` degrees of freedom."""
+
+    rate: float = Field(0.0, ge=0, le=1, description="outlier probability per range")
+    sigma_m: float = Field(50.0, ge=0, description="scale of an outlier's error, m")
+    dof: float = Field(3.0, gt=0, description="Student-t degrees of freedom of the error")
+    uavs: list[int] = Field(default_factory=list,
+                            description="radios that produce them (either partner); empty: all")
+
+
+class MagneticOutliers(Section):
+    """Magnetometer outliers: with probability ``rate`` a reading gains an error of
+    ``sigma_nt`` times a Student-t draw of ``dof`` degrees of freedom."""
+
+    rate: float = Field(0.0, ge=0, le=1, description="outlier probability per reading")
+    sigma_nt: float = Field(500.0, ge=0, description="scale of an outlier's error, nT")
+    dof: float = Field(3.0, gt=0, description="Student-t degrees of freedom of the error")
+    uavs: list[int] = Field(default_factory=list, description="magnetometers hit; empty: all")
+
+
+class MagneticDropouts(Section):
+    """Missing magnetometer readings: each is NaN with probability ``rate``."""
+
+    rate: float = Field(0.0, ge=0, le=1, description="dropout probability per reading")
+    uavs: list[int] = Field(default_factory=list, description="magnetometers hit; empty: all")
+
+
+class RangeBias(Section):
+    """A biased ranging radio: every range with one of ``uavs`` is off by ``bias_m``."""
+
+    bias_m: float = Field(0.0, description="constant range error, m")
+    uavs: list[int] = Field(default_factory=list, description="biased radios; empty: all")
+
+
+class MagneticBias(Section):
+    """A magnetometer error growing in time: ``bias_nt + drift_ntps * t`` (t from GNSS loss)."""
+
+    bias_nt: float = Field(0.0, description="constant error, nT")
+    drift_ntps: float = Field(0.0, description="drift, nT/s")
+    uavs: list[int] = Field(default_factory=list, description="magnetometers hit; empty: all")
+
+
+class LinkOutage(Section):
+    """A window in which the pairs among ``uavs`` can neither exchange nor range."""
+
+    uavs: list[int] = Field(min_length=2, description="the UAVs cut off from each other")
+    start_s: float = Field(ge=0, description="start, s from GNSS loss")
+    end_s: float = Field(gt=0, description="end, s from GNSS loss")
+
+    @model_validator(mode="after")
+    def _window_is_ordered(self) -> LinkOutage:
+        if self.end_s <= self.start_s:
+            raise ValueError("end_s must be after start_s")
+        return self
+
+
+class InitialError(Section):
+    """Error of the group's pose at GNSS loss: the estimators start off by this."""
+
+    offset_m: tuple[float, float] = Field((0.0, 0.0), description="group offset x, y, m")
+    heading_deg: float = Field(0.0, description="heading error of every UAV, deg")
+
+
+class FaultsConfig(Section):
+    """Faults injected in flight (issue 8); all off by default, so the paper runs as it was.
+
+    Sensor faults act where the readings are made: every estimator and the dead-reckoning
+    baseline see the faulty readings, the truth is untouched.
+    """
+
+    range_outliers: RangeOutliers = Field(default_factory=RangeOutliers)
+    range_bias: RangeBias = Field(default_factory=RangeBias)
+    mag_outliers: MagneticOutliers = Field(default_factory=MagneticOutliers)
+    mag_dropouts: MagneticDropouts = Field(default_factory=MagneticDropouts)
+    mag_bias: MagneticBias = Field(default_factory=MagneticBias)
+    link_outages: list[LinkOutage] = Field(default_factory=list,
+                                           description="windows of failed links")
+    initial_error: InitialError = Field(default_factory=InitialError)
+    truth_altitude_offset_m: float = Field(
+        0.0, ge=0, description="truth flown this much above the navigation map's altitude "
+        "(the truth is the map continued upward), m")
+
+    def named_uavs(self) -> list[tuple[str, list[int]]]:
+        """``(dotted key, UAV list)`` of every fault that names UAVs."""
+        named = [(f"faults.{name}.uavs", getattr(self, name).uavs)
+                 for name in ("range_outliers", "range_bias", "mag_outliers", "mag_dropouts",
+                              "mag_bias")]
+        named += [("faults.link_outages", outage.uavs) for outage in self.link_outages]
+        return named
 
 
 class OutputConfig(Section):
@@ -246,6 +360,7 @@ class Config(Section):
         "cooperative", description="cooperative (CRL + CML, the paper) or dead-reckoning"
     )
     output: OutputConfig = Field(default_factory=OutputConfig)
+    faults: FaultsConfig = Field(default_factory=FaultsConfig)
 
     @model_validator(mode="after")
     def _indices_in_group(self) -> Config:
@@ -256,6 +371,10 @@ class Config(Section):
         bad = [k for k in self.sensors.per_uav if not 0 <= k < n]
         if bad:
             raise ValueError(f"sensors.per_uav names UAV {bad[0]}, not in a group of {n}")
+        for key, uavs in self.faults.named_uavs():
+            bad = [k for k in uavs if not 0 <= k < n]
+            if bad:
+                raise ValueError(f"{key} names UAV {bad[0]}, not in a group of {n}")
         return self
 
 

@@ -99,5 +99,7 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         "wall_time_s": record.wall_time_s,
         "seed": record.seed,
         "filter_events": len(record.events),
+        "rejected_ranges": int(record.rejected_ranges[-1]) if record.rejected_ranges.size
+        else 0,
         "config": record.config.model_dump(mode="json"),
     }

@@ -18,6 +18,8 @@ STREAM_KEYS = {
     "link_loss": 6,
     "map_error": 7,
     "filter": 8,
+    "range_faults": 9,
+    "mag_faults": 10,
 }
 
 

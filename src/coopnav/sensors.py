@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from coopnav.config import SensorsConfig
+from coopnav.config import FaultsConfig, SensorsConfig
 from coopnav.maps import MagneticMap
 
 
@@ -78,3 +78,102 @@ def measure_magnetic(truth_map: MagneticMap, positions_m: NDArray[np.float64],
                      noise_nt: NDArray[np.float64]) -> NDArray[np.float64]:
     """Magnetometer readings: the truth map (bilinear) at the true positions plus noise."""
     return truth_map.interpolate(positions_m[:, 0], positions_m[:, 1]) + noise_nt
+
+
+@dataclass(frozen=True)
+class SensorFaults:
+    """The sensor faults of one trial (``faults`` config section), drawn up front.
+
+    Range arrays are ``(R, N)`` over radio steps, entry ``[r, i]`` serving the pair led by UAV
+    i (as :meth:`SensorModel.range_noise`); magnetometer arrays ``(K, N)`` over magnetometer
+    steps. ``*_uavs`` are ``(N,)`` masks of the UAVs a fault hits. Ranges in m, magnetic
+    values in nT, times in s.
+    """
+
+    range_outlier_m: NDArray[np.float64]
+    range_outlier_uavs: NDArray[np.bool_]
+    range_bias_m: float
+    range_bias_uavs: NDArray[np.bool_]
+    mag_outlier_nt: NDArray[np.float64]
+    mag_outlier_uavs: NDArray[np.bool_]
+    mag_dropout: NDArray[np.bool_]
+    mag_dropout_uavs: NDArray[np.bool_]
+    mag_bias_nt: float
+    mag_drift_ntps: float
+    mag_bias_uavs: NDArray[np.bool_]
+    #: Whether any range (magnetometer) fault is on: a fault-free trial skips the arithmetic.
+    affects_ranges: bool = field(init=False)
+    affects_magnetic: bool = field(init=False)
+
+    def __post_init__(self) -> None:
+        # Frozen: the derived flags are set through object.__setattr__.
+        object.__setattr__(self, "affects_ranges",
+                           bool(self.range_outlier_m.any() or self.range_bias_m != 0))
+        object.__setattr__(self, "affects_magnetic", bool(
+            self.mag_outlier_nt.any() or self.mag_dropout.any() or self.mag_bias_nt != 0
+            or self.mag_drift_ntps != 0))
+
+    @classmethod
+    def draw(cls, config: FaultsConfig, n_uavs: int, n_radio: int, n_mag: int,
+             range_rng: np.random.Generator, mag_rng: np.random.Generator) -> SensorFaults:
+        """Outlier sizes (``sigma`` times Student-t) where a uniform draw falls below the rate,
+        and dropouts likewise; a fault of rate 0 draws nothing."""
+        ranges, outliers, dropouts = config.range_outliers, config.mag_outliers, \
+            config.mag_dropouts
+        return cls(
+            range_outlier_m=_outliers(range_rng, ranges.rate, ranges.sigma_m, ranges.dof,
+                                      (n_radio, n_uavs)),
+            range_outlier_uavs=_uav_mask(ranges.uavs, n_uavs),
+            range_bias_m=config.range_bias.bias_m,
+            range_bias_uavs=_uav_mask(config.range_bias.uavs, n_uavs),
+            mag_outlier_nt=_outliers(mag_rng, outliers.rate, outliers.sigma_nt, outliers.dof,
+                                     (n_mag, n_uavs)),
+            mag_outlier_uavs=_uav_mask(outliers.uavs, n_uavs),
+            # A second generator: the dropouts do not move the outliers' numbers.
+            mag_dropout=(mag_rng.spawn(1)[0].random((n_mag, n_uavs)) < dropouts.rate
+                         if dropouts.rate > 0 else np.zeros((n_mag, n_uavs), dtype=bool)),
+            mag_dropout_uavs=_uav_mask(dropouts.uavs, n_uavs),
+            mag_bias_nt=config.mag_bias.bias_nt,
+            mag_drift_ntps=config.mag_bias.drift_ntps,
+            mag_bias_uavs=_uav_mask(config.mag_bias.uavs, n_uavs),
+        )
+
+    def apply_to_ranges(self, step: int, pairs: NDArray[np.int64],
+                        ranges_m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Radio step ``step``'s ranges with the faults of either partner's radio; a range
+        stays >= 0."""
+        if pairs.size == 0 or not self.affects_ranges:
+            return ranges_m
+        i, j = pairs[:, 0], pairs[:, 1]
+        hit = self.range_outlier_uavs[i] | self.range_outlier_uavs[j]
+        biased = self.range_bias_uavs[i] | self.range_bias_uavs[j]
+        faulty = ranges_m + np.where(hit, self.range_outlier_m[step, i], 0.0) \
+            + np.where(biased, self.range_bias_m, 0.0)
+        return np.asarray(np.maximum(faulty, 0.0))
+
+    def apply_to_magnetic(self, step: int, time_s: float,
+                          readings_nt: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Magnetometer step ``step``'s readings (at ``time_s`` from GNSS loss) with outliers,
+        bias and drift added and dropouts set to NaN."""
+        if not self.affects_magnetic:
+            return readings_nt
+        faulty = readings_nt + np.where(self.mag_outlier_uavs, self.mag_outlier_nt[step], 0.0) \
+            + np.where(self.mag_bias_uavs, self.mag_bias_nt + self.mag_drift_ntps * time_s, 0.0)
+        faulty[self.mag_dropout[step] & self.mag_dropout_uavs] = np.nan
+        return np.asarray(faulty)
+
+
+def _outliers(rng: np.random.Generator, rate: float, sigma: float, dof: float,
+              shape: tuple[int, int]) -> NDArray[np.float64]:
+    """Errors ``sigma * t(dof)`` with probability ``rate``, 0 elsewhere."""
+    if rate == 0 or sigma == 0:
+        return np.zeros(shape)
+    hit = rng.random(shape) < rate
+    return np.where(hit, sigma * rng.standard_t(dof, shape), 0.0)
+
+
+def _uav_mask(uavs: list[int], n_uavs: int) -> NDArray[np.bool_]:
+    """``(N,)`` mask of ``uavs``; an empty list means every UAV."""
+    mask = np.zeros(n_uavs, dtype=bool)
+    mask[uavs if uavs else slice(None)] = True
+    return mask

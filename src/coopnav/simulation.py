@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,7 +17,7 @@ from coopnav.errors import CoopnavError
 from coopnav.estimation import CooperativeEstimator, DeadReckoning, Estimator, Exchange
 from coopnav.maps import MagneticMap
 from coopnav.seeding import stream
-from coopnav.sensors import SensorModel, measure_magnetic, measure_ranges
+from coopnav.sensors import SensorFaults, SensorModel, measure_magnetic, measure_ranges
 from coopnav.vehicles import ReferenceLanes, advance, make_lanes, steering, yaw_rate
 from coopnav.world import World, build_world, lane_frame
 
@@ -50,7 +51,8 @@ class TrialRecord:
     cooperative estimator also, per radio step: the filter output ``(R, N, 3)`` at each UAV's
     filter time ``filter_radio_step`` (k - s), the tracked UAV's CRL (EKF) estimate of every
     UAV's position ``(R, N, 2)`` at its filter time, and the particle filters' effective
-    sample size (NaN where no filter runs).
+    sample size (NaN where no filter runs), and the count of ranges the tracked UAV's EKF
+    has rejected by its innovation gate (``filter.range_gate_probability``).
     """
 
     config: Config
@@ -75,6 +77,7 @@ class TrialRecord:
     filter_radio_step: NDArray[np.int64]
     crl_xy_m: NDArray[np.float64]
     ess: NDArray[np.float64]
+    rejected_ranges: NDArray[np.int64]
     wall_time_s: float = 0.0
     events: list[tuple[int, float, str]] = field(default_factory=list)
     snapshots: list[Snapshot] = field(default_factory=list)
@@ -137,12 +140,16 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
     speed_error, yaw_error = sensors.odometry_errors(n_steps, stream(seed, "odometry"))
     range_noise = sensors.range_noise(n_radio, stream(seed, "range"))
     mag_noise = sensors.mag_noise(n_steps // mag_every, stream(seed, "magnetometer"))
+    faults = SensorFaults.draw(config.faults, n, n_radio, n_steps // mag_every,
+                               stream(seed, "range_faults"), stream(seed, "mag_faults"))
     network = CommsNetwork(schedule, loss=config.comms.loss_probability,
-                           rng=stream(seed, "link_loss"))
+                           rng=stream(seed, "link_loss"),
+                           outages=outage_steps(config, dt * radio_every))
 
-    initial = np.column_stack([lanes.start_xy_m, np.zeros(n)])
-    truth = initial.copy()
+    start = np.column_stack([lanes.start_xy_m, np.zeros(n)])
+    truth = start.copy()
     truth[:, :2] += stream(seed, "start").normal(0.0, config.trajectory.start_sigma_m, (n, 2))
+    initial = believed_start(config, start)
     estimator = make_estimator(config, initial, world, sensors, network, seed, dt,
                                dt * radio_every)
     baseline = estimator if isinstance(estimator, DeadReckoning) else DeadReckoning(initial)
@@ -166,10 +173,13 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
         if k % radio_every == 0:
             r = k // radio_every - 1
             pairs = network.ranging_pairs()
-            ranges = measure_ranges(truth, pairs, range_noise[r], sensors.sigma_range_m)
+            ranges = faults.apply_to_ranges(
+                r, pairs, measure_ranges(truth, pairs, range_noise[r], sensors.sigma_range_m))
             magnetic = np.full(n, np.nan)
             if k % mag_every == 0:
-                magnetic = measure_magnetic(world.truth, truth, mag_noise[k // mag_every - 1])
+                m = k // mag_every - 1
+                magnetic = faults.apply_to_magnetic(
+                    m, k * dt, measure_magnetic(world.truth, truth, mag_noise[m]))
             record.radio_step_k[r] = k
             record.partner[r, pairs[:, 0]] = pairs[:, 1]
             record.partner[r, pairs[:, 1]] = pairs[:, 0]
@@ -193,6 +203,29 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
     record.events = estimator.events()
     record.wall_time_s = time.perf_counter() - started
     return record
+
+
+def outage_steps(config: Config, radio_dt_s: float) -> list[tuple[int, int, list[int]]]:
+    """``faults.link_outages`` as radio steps: step r (at time (r + 1) radio_dt_s) is in a
+    window when ``start_s <= t < end_s``."""
+    # Times past the flight all map to the step after its last.
+    latest_s = config.scenario.duration_s + radio_dt_s
+
+    def first_step_at(time_s: float) -> int:
+        return max(0, math.ceil(min(time_s, latest_s) / radio_dt_s - 1 - 1e-9))
+
+    return [(first_step_at(outage.start_s), first_step_at(outage.end_s), outage.uavs)
+            for outage in config.faults.link_outages]
+
+
+def believed_start(config: Config, start: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The poses the estimators start from: the lane starts with ``faults.initial_error``
+    (group offset and heading error) applied; the truth starts at the lane starts."""
+    error = config.faults.initial_error
+    believed = start.copy()
+    believed[:, :2] += error.offset_m
+    believed[:, 2] += np.deg2rad(error.heading_deg)
+    return believed
 
 
 def _take_snapshot(record: TrialRecord, estimator: Estimator, time_s: float,
@@ -224,5 +257,6 @@ def _empty_record(config: Config, seed: int | np.random.SeedSequence, schedule: 
         filter_estimate=np.full((n_radio, n, 3), np.nan),
         filter_radio_step=np.full((n_radio, n), -1, dtype=np.int64),
         crl_xy_m=np.full((n_radio, n, 2), np.nan), ess=np.full((n_radio, n), np.nan),
+        rejected_ranges=np.zeros(n_radio, dtype=np.int64),
         sensors=sensors,
     )

@@ -48,7 +48,9 @@ def build_world(config: Config, navigation: MagneticMap, rng: np.random.Generato
 
     ``error-field`` adds a seeded Gaussian random field of std ``error_std_nt`` whose
     correlation at distance d is exp(-d^2 / (2 L^2)), L = ``error_correlation_m`` (white
-    noise smoothed by a Gaussian kernel, rescaled to the std).
+    noise smoothed by a Gaussian kernel, rescaled to the std). With
+    ``faults.truth_altitude_offset_m`` the truth is then continued upward by that much: the
+    UAVs fly higher than the map they navigate on.
     """
     truth_config = config.map.truth
     if truth_config.kind == "navigation":
@@ -59,6 +61,8 @@ def build_world(config: Config, navigation: MagneticMap, rng: np.random.Generato
     else:
         truth = with_error_field(navigation, truth_config.error_std_nt,
                                  truth_config.error_correlation_m, rng)
+    if config.faults.truth_altitude_offset_m > 0:
+        truth = truth.upward(by_m=config.faults.truth_altitude_offset_m)
     check_flight_fits(config, navigation, "map.path")
     if truth is not navigation:
         check_flight_fits(config, truth, "map.truth")

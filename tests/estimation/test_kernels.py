@@ -89,6 +89,44 @@ def test_single_uav_without_rotation_is_one_gaussian_term(grid):
     assert out[2] == -np.inf
 
 
+def _student_t_args(cloud, nu):
+    px, py, cos_g, sin_g, rel, readings, inv_two_sigma2 = cloud
+    sigma2 = 0.5 / inv_two_sigma2
+    return (px, py, cos_g, sin_g, rel, readings, 1.0 / (nu * sigma2), 0.5 * (nu + 1.0))
+
+
+@pytest.mark.parametrize("nu", [1.0, 4.0, 30.0])
+def test_student_t_log_likelihood_matches_reference(cloud, grid, nu):
+    readings = cloud[5].copy()
+    readings[[3, 11]] += [400.0, -250.0]  # outliers
+    readings[5] = np.nan
+    args = _student_t_args((*cloud[:5], readings, cloud[6]), nu)
+    got = np.empty(M)
+    kernels.log_likelihood_student_t(*args, *_grid_args(grid), got)
+    expected = reference.log_likelihood_student_t(*args, *_grid_args(grid))
+    finite = np.isfinite(expected)
+    assert 0.5 < finite.mean() < 1.0
+    np.testing.assert_array_equal(np.isfinite(got), finite)
+    assert np.all(got[~finite] == -np.inf)
+    np.testing.assert_allclose(got[finite], expected[finite], rtol=RTOL, atol=0)
+
+
+def test_student_t_is_the_t_density_and_tends_to_the_gaussian(grid):
+    px, py = np.array([5000.0, 7000.0]), np.array([6000.0, 2000.0])
+    inside = reference.bilinear(*_grid_args(grid), px, py)
+    sigma, reading = 10.0, 50.0
+    for nu in (3.0, 1e7):
+        out = np.empty(2)
+        kernels.log_likelihood_student_t(px, py, np.ones(2), np.zeros(2), np.zeros((1, 2)),
+                                         np.array([reading]), np.array([1 / (nu * sigma**2)]),
+                                         0.5 * (nu + 1), *_grid_args(grid), out)
+        density = stats.t.logpdf(reading - inside, nu, scale=sigma)
+        constant = stats.t.logpdf(0.0, nu, scale=sigma)
+        np.testing.assert_allclose(out, density - constant, rtol=1e-6)
+    gaussian = -((reading - inside) ** 2) / (2 * sigma**2)
+    np.testing.assert_allclose(out, gaussian, rtol=1e-5)
+
+
 def _odometry(rng, k_samples):
     speed = 50 + rng.normal(0, 0.3, k_samples)
     yaw_rate = rng.normal(0, 1e-3, k_samples)

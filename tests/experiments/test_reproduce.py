@@ -22,7 +22,7 @@ def test_list_names_every_study_and_all() -> None:
     result = run("reproduce", "--list")
     assert result.exit_code == 0, result.output
     names = ("group-size", "distance-error", "sensitivity-velocity", "sensitivity-yaw-rate",
-             "sensitivity-magnetic", "map-resolution", "schedule")
+             "sensitivity-magnetic", "map-resolution", "schedule", "faults")
     assert set(STUDIES) == set(names)
     for name in names:
         assert name in result.stdout

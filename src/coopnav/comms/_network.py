@@ -20,6 +20,8 @@ from the bitmasks without building messages.
 
 from __future__ import annotations
 
+from collections.abc import Collection, Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -65,6 +67,9 @@ class CommsNetwork:
         range); independent per link and step.
     rng
         The generator of the link failures; required when ``loss > 0``.
+    outages
+        Windows of failed links, ``(first step, stop step, UAVs)``: at steps
+        ``first <= k < stop`` no two of the UAVs can exchange or range.
     payloads
         Encode and decode every message and keep each UAV's decoded copies (slower; for
         verification and for estimators that read values from the stores).
@@ -80,7 +85,8 @@ class CommsNetwork:
     """
 
     def __init__(self, schedule: Schedule, *, loss: float = 0.0,
-                 rng: np.random.Generator | None = None, payloads: bool = False) -> None:
+                 rng: np.random.Generator | None = None, payloads: bool = False,
+                 outages: Sequence[tuple[int, int, Collection[int]]] = ()) -> None:
         if not 0.0 <= loss < 1.0:
             raise CoopnavError(f"link loss must be in [0, 1), got {loss!r}")
         if loss > 0.0 and rng is None:
@@ -90,6 +96,11 @@ class CommsNetwork:
         self.loss = float(loss)
         self.payloads = payloads
         self._rng = rng
+        self._outages: list[tuple[int, int, NDArray[np.bool_]]] = []
+        for first, stop, uavs in outages:
+            cut = np.zeros(self.n, dtype=bool)
+            cut[list(uavs)] = True
+            self._outages.append((int(first), int(stop), cut))
         self.step_index = 0
         self.newest_complete = np.full(self.n, -1, dtype=np.int64)
         self.last_exchange_bytes = np.zeros(0, dtype=np.int64)
@@ -140,6 +151,9 @@ class CommsNetwork:
             if self.loss > 0.0:
                 assert self._rng is not None
                 pairs = pairs[self._rng.random(len(pairs)) >= self.loss]
+            for start_step, stop_step, cut in self._outages:
+                if start_step <= self.step_index < stop_step:
+                    pairs = pairs[~(cut[pairs[:, 0]] & cut[pairs[:, 1]])]
             self._links = pairs
         return self._links
 

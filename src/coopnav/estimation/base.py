@@ -51,7 +51,8 @@ class Estimator(Protocol):
 
     def diagnostics(self) -> dict[str, NDArray[np.float64] | NDArray[np.int64]]:
         """Per-radio-step values to record, by :class:`~coopnav.simulation.TrialRecord` field
-        (``filter_estimate``, ``filter_radio_step``, ``crl_xy_m``, ``ess``); may be empty."""
+        (``filter_estimate``, ``filter_radio_step``, ``crl_xy_m``, ``ess``,
+        ``rejected_ranges``); may be empty."""
         ...
 
     def events(self) -> list[tuple[int, float, str]]:

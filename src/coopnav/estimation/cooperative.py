@@ -79,7 +79,8 @@ class CooperativeEstimator:
         self._ekf = {i: RangingEKF(initial_poses, ekf_scale * sensors.sigma_v_mps,
                                    ekf_scale * sensors.sigma_yaw_rate_rps,
                                    initial_sigma_xy_m=start_sigma,
-                                   initial_sigma_heading_rad=heading_sigma)
+                                   initial_sigma_heading_rad=heading_sigma,
+                                   gate_probability=config.filter.range_gate_probability)
                      for i in self.filtering}
         generators = rng.spawn(len(self.filtering))
         settings = ParticleFilterSettings.from_config(config.filter)
@@ -145,10 +146,12 @@ class CooperativeEstimator:
 
     def diagnostics(self) -> dict[str, NDArray[np.float64] | NDArray[np.int64]]:
         """Filter outputs at filter time and their steps, the tracked UAV's CRL estimate of
-        every UAV's position (at the tracked UAV's filter step), and the ESS."""
+        every UAV's position (at the tracked UAV's filter step), the ESS, and the ranges the
+        tracked UAV's EKF has rejected so far."""
         t = self.tracked
         return {"filter_estimate": self.filter_poses, "filter_radio_step": self.filter_steps,
-                "crl_xy_m": self._ekf[t].poses[:, :2], "ess": self.ess()}
+                "crl_xy_m": self._ekf[t].poses[:, :2], "ess": self.ess(),
+                "rejected_ranges": np.array(self._ekf[t].rejected_ranges, dtype=np.int64)}
 
     def particle_cloud(self) -> NDArray[np.float64] | None:
         """The tracked UAV's particles ``(M, states)`` at its filter time."""

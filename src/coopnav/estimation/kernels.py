@@ -167,11 +167,15 @@ def log_likelihood(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_two_sigma
         size = min(BLOCK, m - start)
         total = np.zeros(size)
         outside = np.zeros(size)
-        cos_g = cos_gamma[start:start + size]
-        sin_g = sin_gamma[start:start + size]
+        # Block-local copies: the compiler then knows they alias nothing and vectorizes the
+        # loop below (views of the inputs made it two and a half times slower).
+        cos_g = np.empty(size)
+        sin_g = np.empty(size)
         u0 = np.empty(size)
         v0 = np.empty(size)
         for q in range(size):
+            cos_g[q] = cos_gamma[start + q]
+            sin_g[q] = sin_gamma[start + q]
             u0[q] = (px[start + q] - x0) * inv_dx
             v0[q] = (py[start + q] - y0) * inv_dy
         for j in range(readings.size):
@@ -208,6 +212,83 @@ def log_likelihood(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_two_sigma
         for q in range(size):
             # A NaN node (a hole in the map) makes the total NaN: -inf as well.
             value = total[q]
+            out[start + q] = -math.inf if (outside[q] > 0.0 or math.isnan(value)) else value
+
+
+@numba.njit(parallel=True, cache=True)
+def log_likelihood_student_t(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_nu_sigma2,
+                             half_nu_plus_one, values, x0, y0, inv_dx, inv_dy, out):
+    """:func:`log_likelihood` with a Student-t in place of each reading's Gaussian.
+
+    ``out[p] = -(nu + 1) / 2 * sum_j log1p((t_j - map(p_j))^2 * inv_nu_sigma2[j])``, the
+    t density of ``nu`` degrees of freedom and scale ``sigma_j`` less its constant: its heavy
+    tails keep one outlying reading (or a patch of map error) from wiping out the particles
+    that match the others (Lange, Little and Taylor, 1989, "Robust statistical modeling using
+    the t distribution", JASA 84(408)). A separate kernel, so the Gaussian one keeps its
+    vectorized loop; the same blocks, the same off-map rule.
+
+    Parameters
+    ----------
+    inv_nu_sigma2
+        ``(N,)`` ``1 / (nu sigma_j^2)`` of each reading (1/nT^2).
+    half_nu_plus_one
+        ``(nu + 1) / 2``.
+
+    The other parameters are those of :func:`log_likelihood`.
+    """
+    m = px.size
+    ny, nx = values.shape
+    flat = values.ravel()
+    u_max = nx - 1.0
+    v_max = ny - 1.0
+    last_i = np.uint64(nx - 2)
+    last_k = np.uint64(ny - 2)
+    row = np.uint64(nx)
+    for b in numba.prange((m + BLOCK - 1) // BLOCK):
+        start = b * BLOCK
+        size = min(BLOCK, m - start)
+        total = np.zeros(size)
+        outside = np.zeros(size)
+        cos_g = np.empty(size)
+        sin_g = np.empty(size)
+        u0 = np.empty(size)
+        v0 = np.empty(size)
+        for q in range(size):
+            cos_g[q] = cos_gamma[start + q]
+            sin_g[q] = sin_gamma[start + q]
+            u0[q] = (px[start + q] - x0) * inv_dx
+            v0[q] = (py[start + q] - y0) * inv_dy
+        for j in range(readings.size):
+            reading = readings[j]
+            if math.isnan(reading):
+                continue
+            rx_u = rel_xy[j, 0] * inv_dx
+            ry_u = rel_xy[j, 1] * inv_dx
+            rx_v = rel_xy[j, 0] * inv_dy
+            ry_v = rel_xy[j, 1] * inv_dy
+            weight = inv_nu_sigma2[j]
+            for q in range(size):
+                u = u0[q] + cos_g[q] * rx_u - sin_g[q] * ry_u
+                v = v0[q] + sin_g[q] * rx_v + cos_g[q] * ry_v
+                inside = (u >= 0.0) & (u <= u_max) & (v >= 0.0) & (v <= v_max)
+                u = u if inside else 0.0
+                v = v if inside else 0.0
+                i = min(np.uint64(u), last_i)
+                k = min(np.uint64(v), last_k)
+                tx = u - float(i)
+                ty = v - float(k)
+                node = k * row + i
+                v00 = flat[node]
+                v01 = flat[node + np.uint64(1)]
+                v10 = flat[node + row]
+                v11 = flat[node + row + np.uint64(1)]
+                bottom = v00 + tx * (v01 - v00)
+                top = v10 + tx * (v11 - v10)
+                residual = reading - (bottom + ty * (top - bottom))
+                total[q] -= math.log1p(residual * residual * weight)
+                outside[q] += 0.0 if inside else 1.0
+        for q in range(size):
+            value = total[q] * half_nu_plus_one
             out[start + q] = -math.inf if (outside[q] > 0.0 or math.isnan(value)) else value
 
 

@@ -48,6 +48,9 @@ RESPREAD_MIN_M = 50.0
 #: half the default map's 200 m node spacing.
 RESPREAD_MAX_M = 5000.0
 
+#: The magnetic likelihoods of :attr:`ParticleFilterSettings.likelihood`.
+LIKELIHOODS = ("gaussian", "student-t")
+
 _STATE_NAMES = ("x", "y", "heading", "gamma")
 _ANGLES = (2, 3)
 #: Rows of the particle array holding cos heading, sin heading, cos gamma and sin gamma.
@@ -85,6 +88,11 @@ class ParticleFilterSettings:
         Resample when ESS < ``resample_threshold * n_particles``.
     jitter_m
         Sigma of Gaussian position jitter added after each resampling, m (0: none).
+    likelihood
+        ``"gaussian"`` (the paper) or ``"student-t"``: the heavy-tailed magnetic likelihood
+        of :func:`coopnav.estimation.kernels.log_likelihood_student_t`.
+    likelihood_dof
+        Degrees of freedom ``nu`` of the Student-t likelihood.
     """
 
     n_particles: int
@@ -94,8 +102,15 @@ class ParticleFilterSettings:
     resampling: str
     resample_threshold: float
     jitter_m: float
+    likelihood: str = "gaussian"
+    likelihood_dof: float = 4.0
 
     def __post_init__(self) -> None:
+        if self.likelihood not in LIKELIHOODS:
+            raise ValueError(f"unknown likelihood {self.likelihood!r}; choose one of "
+                             f"{', '.join(LIKELIHOODS)}")
+        if not self.likelihood_dof > 0:
+            raise ValueError(f"likelihood_dof must be > 0, got {self.likelihood_dof}")
         if self.resampling not in RESAMPLERS:
             raise ValueError(f"unknown resampling scheme {self.resampling!r}; "
                              f"choose one of {', '.join(RESAMPLERS)}")
@@ -120,6 +135,8 @@ class ParticleFilterSettings:
             resampling=config.resampling,
             resample_threshold=config.resample_threshold,
             jitter_m=config.jitter_m,
+            likelihood=config.likelihood,
+            likelihood_dof=config.likelihood_dof,
         )
 
 
@@ -217,7 +234,8 @@ class MagneticParticleFilter:
 
     def update(self, rel_xy: ArrayLike, readings_nt: ArrayLike, sigma_mag_nt: ArrayLike,
                time_s: float) -> None:
-        """Weigh the particles by the group's readings (eq. 18); resample when ESS is low.
+        """Weigh the particles by the group's readings (eq. 18, or its Student-t form per
+        ``settings.likelihood``); resample when ESS is low.
 
         Parameters
         ----------
@@ -245,10 +263,16 @@ class MagneticParticleFilter:
         x, y = self._state[:2]
         cos_gamma, sin_gamma = self._state[_TRIG][2:]
         grid = self._grid
-        kernels.log_likelihood(x, y, cos_gamma, sin_gamma, np.ascontiguousarray(rel[used]),
-                               readings[used],
-                               0.5 / likelihood_sigma**2, grid.values, grid.x0_m, grid.y0_m,
-                               grid.inv_dx, grid.inv_dy, self._log_likelihood)
+        grid_args = (grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy,
+                     self._log_likelihood)
+        if self.settings.likelihood == "student-t":
+            nu = self.settings.likelihood_dof
+            kernels.log_likelihood_student_t(
+                x, y, cos_gamma, sin_gamma, np.ascontiguousarray(rel[used]), readings[used],
+                1.0 / (nu * likelihood_sigma**2), 0.5 * (nu + 1.0), *grid_args)
+        else:
+            kernels.log_likelihood(x, y, cos_gamma, sin_gamma, np.ascontiguousarray(rel[used]),
+                                   readings[used], 0.5 / likelihood_sigma**2, *grid_args)
         log_w = self._log_w + self._log_likelihood
         weights, log_normalizer = normalize_log_weights(log_w)
         if not math.isfinite(log_normalizer):

@@ -47,6 +47,26 @@ def log_likelihood(px: NDArray[np.float64], py: NDArray[np.float64],
     return np.where(np.isnan(total), -np.inf, total)
 
 
+def log_likelihood_student_t(px: NDArray[np.float64], py: NDArray[np.float64],
+                             cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
+                             rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
+                             inv_nu_sigma2: NDArray[np.float64], half_nu_plus_one: float,
+                             values: NDArray[np.floating], x0: float, y0: float,
+                             inv_dx: float, inv_dy: float) -> NDArray[np.float64]:
+    """:func:`coopnav.estimation.kernels.log_likelihood_student_t`, returning ``(M,)``."""
+    used = ~np.isnan(readings)
+    rx = rel_xy[used, 0][None, :]
+    ry = rel_xy[used, 1][None, :]
+    cos_g = cos_gamma[:, None]
+    sin_g = sin_gamma[:, None]
+    xj = px[:, None] + cos_g * rx - sin_g * ry
+    yj = py[:, None] + sin_g * rx + cos_g * ry
+    residual = readings[used][None, :] - bilinear(values, x0, y0, inv_dx, inv_dy, xj, yj)
+    terms = np.log1p(residual * residual * inv_nu_sigma2[used][None, :])
+    total = -half_nu_plus_one * terms.sum(axis=1)
+    return np.where(np.isnan(total), -np.inf, total)
+
+
 _MASK = 2**64 - 1
 _GOLDEN_GAMMA = 0x9E3779B97F4A7C15
 

@@ -2,6 +2,7 @@
 
 from coopnav.experiments import (
     distance_error,
+    faults,
     group_size,
     map_resolution,
     schedule,
@@ -23,6 +24,7 @@ __all__ = [
     "Study",
     "StudyResult",
     "distance_error",
+    "faults",
     "get_study",
     "group_size",
     "map_resolution",

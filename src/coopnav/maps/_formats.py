@@ -13,7 +13,7 @@ from coopnav.errors import CoopnavError, MapFileError
 from coopnav.maps._read_geotiff import read_geotiff
 from coopnav.maps._read_gxf import read_gxf
 from coopnav.maps._read_magnav import read_magnav_csv, read_magnav_h5, read_mat
-from coopnav.maps._read_netcdf import read_gmt_legacy, read_netcdf
+from coopnav.maps._read_netcdf import check_classic_header, read_gmt_legacy, read_netcdf
 from coopnav.maps._read_xyz import read_xyz
 from coopnav.maps._source import SourceGrid
 
@@ -124,7 +124,7 @@ def _sniff_hdf5(path: Path, ext: str) -> str:
             if all(isinstance(f.get(name), h5py.Dataset) for name in ("map", "xx", "yy")):
                 return "magnav-h5"
             return "netcdf"
-    except OSError:
+    except _FILE_FAILURES:
         # Damaged: let the reader the extension suggests say what is wrong.
         return "magnav-h5" if EXTENSIONS.get(ext) == "magnav-h5" else "netcdf"
 
@@ -132,10 +132,12 @@ def _sniff_hdf5(path: Path, ext: str) -> str:
 def _sniff_classic_netcdf(path: Path) -> str:
     import netCDF4
 
+    check_classic_header(path)
     try:
         with netCDF4.Dataset(path) as ds:
             names = set(ds.variables)
-    except OSError:
+    except _FILE_FAILURES:
+        # Damaged (a cut header, undecodable names): the netCDF reader says what is wrong.
         return "netcdf"
     return "gmt-legacy" if {"dimension", "z", "x_range"} <= names else "netcdf"
 

@@ -98,7 +98,14 @@ def read_mat(path: Path) -> SourceGrid:
         return _from_fields(path, _h5_fields(path), column_major=True, fmt="mat")
     from scipy.io import loadmat
 
-    content = loadmat(path, simplify_cells=True)
+    try:
+        content = loadmat(path, simplify_cells=True)
+    except (NameError, AttributeError) as err:
+        # scipy's own bugs on a damaged array header (an UnboundLocalError for an unknown
+        # array class): still a file that cannot be read, not a coopnav error.
+        raise MapFileError(
+            path, f"cannot be read as MATLAB MAT: damaged array header ({err}); re-export it"
+        ) from err
     return _from_fields(path, _find_fields(path, content), column_major=False, fmt="mat")
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mmap
 from pathlib import Path
 
 import numpy as np
@@ -44,10 +45,78 @@ def read_netcdf(path: Path) -> SourceGrid:
     )
 
 
+#: Bytes of one value of each classic netCDF type (NC_BYTE = 1 ... NC_UINT64 = 11).
+_CLASSIC_TYPE_BYTES = {1: 1, 2: 1, 3: 2, 4: 4, 5: 4, 6: 8, 7: 1, 8: 2, 9: 4, 10: 8, 11: 8}
+
+
+def check_classic_header(path: Path) -> None:
+    """Refuse a classic (CDF-1/2/5) netCDF header whose counts cannot fit in the file.
+
+    netCDF-C allocates what a header declares before reading it: one damaged count (2.7e9
+    variables) asks for tens of GB and stalls the machine. Every count is checked against the
+    bytes left, as the header grammar (NetCDF Classic Format Specification) is walked.
+    """
+    with path.open("rb") as f:
+        if f.read(4) not in (b"CDF\x01", b"CDF\x02", b"CDF\x05"):
+            return
+        # Mapped, not read: the header is walked, the data (maybe GB) is only counted.
+        with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
+            _walk_classic_header(path, data)
+
+
+def _walk_classic_header(path: Path, data: mmap.mmap) -> None:
+    """Walk magic, numrecs, dimensions, global attributes and variables of ``data``."""
+    width = 8 if data[3] == 5 else 4
+    at = 4 + width  # magic, numrecs
+
+    def number(size: int = width) -> int:
+        nonlocal at
+        if at + size > len(data):
+            raise MapFileError(path, "truncated or damaged: the netCDF header is cut short")
+        value = int.from_bytes(data[at:at + size], "big")
+        at += size
+        return value
+
+    def count(what: str, each: int) -> int:
+        n = number()
+        if n * each > len(data) - at:
+            raise MapFileError(path, f"damaged netCDF header: it declares {n} {what}, more than "
+                               f"its {len(data)} bytes can hold")
+        return n
+
+    def skip(n_bytes: int) -> None:
+        nonlocal at
+        at += -(-n_bytes // 4) * 4  # values are padded to 4 bytes
+
+    def attributes() -> None:
+        number(4)
+        for _ in range(count("attributes", 2 * width + 4)):
+            skip(count("name bytes", 1))
+            kind = number(4)
+            skip(count("attribute values", _CLASSIC_TYPE_BYTES.get(kind, 1)) *
+                 _CLASSIC_TYPE_BYTES.get(kind, 1))
+
+    number(4)
+    for _ in range(count("dimensions", 2 * width)):
+        skip(count("name bytes", 1))
+        number()
+    attributes()
+    number(4)
+    for _ in range(count("variables", 5 * width + 8)):
+        skip(count("name bytes", 1))
+        for _ in range(count("dimension ids", width)):
+            number()
+        attributes()
+        number(4)
+        number()
+        number(4 if data[3] == 1 else 8)
+
+
 def _check_not_cut(path: Path) -> None:
     """Refuse a truncated netCDF-3 file: netCDF-C reads its missing end as zeros, while
     scipy's reader, which reads every variable's bytes, notices (netCDF-4 files are HDF5,
     which notices by itself; 64-bit-data CDF5 files are not checked)."""
+    check_classic_header(path)
     with path.open("rb") as f:
         magic = f.read(4)
     if magic not in (b"CDF\x01", b"CDF\x02"):

@@ -295,6 +295,13 @@ def _checked_params(
             f"synthetic map: spacing_m must be between {low:g} and {high:g} m, "
             f"got {params.spacing_m:g}"
         )
+    for name, size_km in (("width_km", params.width_km), ("height_km", params.height_km)):
+        # Checked before counting the nodes: a huge extent (1e308 km) overflows the count.
+        if size_km * 1e3 / params.spacing_m > MAX_NODES:
+            raise CoopnavError(
+                f"synthetic map: {name}={size_km:g} at spacing_m={params.spacing_m:g} makes "
+                f"over the {MAX_NODES:,} nodes allowed; use a smaller map or a coarser spacing"
+            )
     ny, nx = params.shape
     for name, nodes in (("width_km", nx), ("height_km", ny)):
         if nodes < MIN_NODES_PER_AXIS:

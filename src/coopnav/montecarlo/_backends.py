@@ -17,6 +17,9 @@ from typing import Any
 from coopnav.errors import CoopnavError
 from coopnav.montecarlo._trial import TrialTask, limit_numba_threads, run_trial_row
 
+#: Most local worker processes: a bound that keeps a typo from forking thousands.
+MAX_WORKERS = 1024
+
 
 @dataclass(frozen=True)
 class Backend:
@@ -33,8 +36,10 @@ class Backend:
     def __post_init__(self) -> None:
         if self.scheduler is not None and self.local_cluster:
             raise CoopnavError("--scheduler and --cluster local exclude each other; pick one")
-        if self.workers is not None and self.workers < 1:
-            raise CoopnavError(f"--workers {self.workers}: must be at least 1")
+        if self.workers is not None and not 1 <= self.workers <= MAX_WORKERS:
+            raise CoopnavError(f"--workers {self.workers}: must be between 1 and {MAX_WORKERS}")
+        if self.scheduler is not None and not self.scheduler.strip():
+            raise CoopnavError("--scheduler '': give the scheduler's address, tcp://HOST:PORT")
 
     @property
     def worker_count(self) -> int:
@@ -96,6 +101,7 @@ def _connect(backend: Backend) -> tuple[Any, Any]:
     from distributed import Client, LocalCluster
 
     if backend.scheduler is not None:
+        _check_address(backend.scheduler)
         try:
             return Client(backend.scheduler, timeout="30s"), None
         except OSError as err:
@@ -104,6 +110,21 @@ def _connect(backend: Backend) -> tuple[Any, Any]:
                            processes=True, dashboard_address=None,
                            env={"NUMBA_NUM_THREADS": "1"})
     return Client(cluster), cluster
+
+
+def _check_address(address: str) -> None:
+    """Refuse a scheduler address that is no address, before any Client starts: a Client that
+    fails on one stays dask's default scheduler and breaks later dask computations."""
+    from distributed.comm.addressing import get_address_host_port, parse_address
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, _ = parse_address(address, strict=False)
+        get_backend(scheme)
+        get_address_host_port(address)
+    except ValueError as err:
+        raise CoopnavError(f"--scheduler {address}: not a scheduler address ({err}); "
+                           "expected tcp://HOST:PORT") from None
 
 
 def _dask_rows(tasks: Sequence[TrialTask], backend: Backend) -> Iterator[dict[str, Any]]:

@@ -22,6 +22,8 @@ from coopnav.world import check_flight_fits, load_navigation_map
 CONSOLIDATE_EVERY_S = 30.0
 #: Largest root seed: it is stored as a 64-bit integer column.
 MAX_SEED = 2**63 - 1
+#: Most trials in one batch: one part file each, and the trial seeds are spawned up front.
+MAX_TRIALS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -71,8 +73,8 @@ def run_batch(config: Config, trials: int, out: Path, seed: int = 0,
         A bad trial count or seed, a map smaller than the flight, ``out`` holding a batch of
         another config or seed, or (``timeseries``) a worker that does not see ``out``.
     """
-    if trials < 1:
-        raise CoopnavError(f"--trials {trials}: must be at least 1")
+    if not 1 <= trials <= MAX_TRIALS:
+        raise CoopnavError(f"--trials {trials}: must be between 1 and {MAX_TRIALS:,}")
     if not 0 <= seed <= MAX_SEED:
         raise CoopnavError(f"--seed {seed}: must be between 0 and {MAX_SEED}")
     backend = backend or Backend()
