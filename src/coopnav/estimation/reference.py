@@ -27,13 +27,13 @@ def bilinear(values: NDArray[np.floating], x0: float, y0: float, inv_dx: float, 
     return np.where(inside, bottom + ty * (top - bottom), np.nan)
 
 
-def log_likelihood(px: NDArray[np.float64], py: NDArray[np.float64],
-                   cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
-                   rel_xy: NDArray[np.float64],
-                   readings: NDArray[np.float64], inv_two_sigma2: NDArray[np.float64],
-                   values: NDArray[np.floating], x0: float, y0: float,
-                   inv_dx: float, inv_dy: float) -> NDArray[np.float64]:
-    """:func:`coopnav.estimation.kernels.log_likelihood`, returning ``(M,)``."""
+def _residuals(px: NDArray[np.float64], py: NDArray[np.float64],
+               cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
+               rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
+               values: NDArray[np.floating], x0: float, y0: float, inv_dx: float,
+               inv_dy: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """``(M, N')`` reading minus map at each particle's prediction of every UAV with a
+    reading, and the ``(N,)`` mask of those UAVs."""
     used = ~np.isnan(readings)
     rx = rel_xy[used, 0][None, :]
     ry = rel_xy[used, 1][None, :]
@@ -41,9 +41,19 @@ def log_likelihood(px: NDArray[np.float64], py: NDArray[np.float64],
     sin_g = sin_gamma[:, None]
     xj = px[:, None] + cos_g * rx - sin_g * ry
     yj = py[:, None] + sin_g * rx + cos_g * ry
-    residual = readings[used][None, :] - bilinear(values, x0, y0, inv_dx, inv_dy, xj, yj)
-    terms = residual * residual * inv_two_sigma2[used][None, :]
-    total = -terms.sum(axis=1)
+    return readings[used][None, :] - bilinear(values, x0, y0, inv_dx, inv_dy, xj, yj), used
+
+
+def log_likelihood(px: NDArray[np.float64], py: NDArray[np.float64],
+                   cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
+                   rel_xy: NDArray[np.float64],
+                   readings: NDArray[np.float64], inv_two_sigma2: NDArray[np.float64],
+                   values: NDArray[np.floating], x0: float, y0: float,
+                   inv_dx: float, inv_dy: float) -> NDArray[np.float64]:
+    """:func:`coopnav.estimation.kernels.log_likelihood`, returning ``(M,)``."""
+    residual, used = _residuals(px, py, cos_gamma, sin_gamma, rel_xy, readings, values, x0,
+                                y0, inv_dx, inv_dy)
+    total = -(residual * residual * inv_two_sigma2[used][None, :]).sum(axis=1)
     return np.where(np.isnan(total), -np.inf, total)
 
 
@@ -54,14 +64,8 @@ def log_likelihood_student_t(px: NDArray[np.float64], py: NDArray[np.float64],
                              values: NDArray[np.floating], x0: float, y0: float,
                              inv_dx: float, inv_dy: float) -> NDArray[np.float64]:
     """:func:`coopnav.estimation.kernels.log_likelihood_student_t`, returning ``(M,)``."""
-    used = ~np.isnan(readings)
-    rx = rel_xy[used, 0][None, :]
-    ry = rel_xy[used, 1][None, :]
-    cos_g = cos_gamma[:, None]
-    sin_g = sin_gamma[:, None]
-    xj = px[:, None] + cos_g * rx - sin_g * ry
-    yj = py[:, None] + sin_g * rx + cos_g * ry
-    residual = readings[used][None, :] - bilinear(values, x0, y0, inv_dx, inv_dy, xj, yj)
+    residual, used = _residuals(px, py, cos_gamma, sin_gamma, rel_xy, readings, values, x0,
+                                y0, inv_dx, inv_dy)
     terms = np.log1p(residual * residual * inv_nu_sigma2[used][None, :])
     total = -half_nu_plus_one * terms.sum(axis=1)
     return np.where(np.isnan(total), -np.inf, total)

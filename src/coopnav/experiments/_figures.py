@@ -14,12 +14,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coopnav.atomic import write_atomic
+from coopnav.experiments._spec import metric_values
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 #: The formats every study figure is written in.
 FORMATS = ("png", "svg")
+#: The per-trial metric the study figures show, and its axis label.
+ERROR_METRIC = "mean_position_error_m"
+ERROR_AXIS = "tracked UAV's error averaged over the flight (m)"
 
 
 def save_png_svg(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
@@ -90,3 +94,28 @@ def plot_boxes(groups: dict[str, dict[str, NDArray[np.float64]]], ylabel: str,
     ax.set_title(title)
     ax.legend(fontsize=8)
     return fig
+
+
+def write_error_cdfs(folders: dict[str, Path], cases: dict[str, str], out_dir: Path,
+                     stem: str, title: str, baseline: str | None = None) -> list[Path]:
+    """CDFs of the per-trial error of ``cases`` (legend label to case label) that are in
+    ``folders``, as ``stem.png`` and ``stem.svg``; nothing when none is."""
+    series = {legend: metric_values(folders[label], ERROR_METRIC)
+              for legend, label in cases.items() if label in folders}
+    if not series:
+        return []
+    return save_png_svg(plot_cdfs(series, ERROR_AXIS, title, baseline), out_dir, stem)
+
+
+def write_error_boxes(folders: dict[str, Path], layout: dict[str, dict[str, str]],
+                      out_dir: Path, title: str) -> list[Path]:
+    """Box plots of the per-trial error, ``layout`` mapping each group (x tick) to its
+    variants' case labels, as ``boxes.png`` and ``boxes.svg``; cases not in ``folders`` are
+    left out, and nothing is written when none is there."""
+    groups = {group: {variant: metric_values(folders[label], ERROR_METRIC)
+                      for variant, label in variants.items() if label in folders}
+              for group, variants in layout.items()}
+    groups = {group: boxes for group, boxes in groups.items() if boxes}
+    if not groups:
+        return []
+    return save_png_svg(plot_boxes(groups, ERROR_AXIS, title), out_dir, "boxes")

@@ -12,12 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from coopnav.experiments._figures import plot_cdfs, save_png_svg
+from coopnav.experiments._figures import write_error_cdfs
 from coopnav.experiments._spec import (
     Case,
     Study,
     metric_stat,
-    metric_values,
     read_summary,
     register,
     write_tables,
@@ -116,13 +115,8 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             "likelihood, no range gate) or the robust setting named. rejected_ranges: ranges "
             "the tracked UAV's EKF gate rejected, mean per trial.")
     written = write_tables(rows, out_dir, "Faults: error with and without each fault", note)
-    series = {label: metric_values(folder, "mean_position_error_m")
-              for label, folder in folders.items()}
-    if series:
-        fig = plot_cdfs(series, "tracked UAV's error averaged over the flight (m)",
-                        f"Faults, N = {N_UAVS}", baseline=BASELINE)
-        written += save_png_svg(fig, out_dir, "cdf")
-    return written
+    return written + write_error_cdfs(folders, {label: label for label in folders}, out_dir,
+                                      "cdf", f"Faults, N = {N_UAVS}", baseline=BASELINE)
 
 
 STUDY = register(Study(

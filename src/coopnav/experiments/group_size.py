@@ -4,12 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from coopnav.experiments._figures import plot_cdfs, save_png_svg
+from coopnav.experiments._figures import write_error_cdfs
 from coopnav.experiments._spec import (
     Study,
     group_size_cases,
     metric_stat,
-    metric_values,
     register,
     size_label,
     size_summaries,
@@ -50,12 +49,9 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             "Table 2 (SPEC section 6); the paper gives one dead-reckoning figure for all N.")
     written = write_tables(rows, out_dir, "Group size: position error (m)", note)
     for parity, stem in ((0, "cdf_even"), (1, "cdf_odd")):
-        series = {f"N = {n}": metric_values(folders[size_label(n)], "mean_position_error_m")
-                  for n in SIZES if n % 2 == parity and size_label(n) in folders}
-        if series:
-            fig = plot_cdfs(series, "tracked UAV's error averaged over the flight (m)",
-                            f"Group size, {'even' if parity == 0 else 'odd'} N")
-            written += save_png_svg(fig, out_dir, stem)
+        cases = {f"N = {n}": size_label(n) for n in SIZES if n % 2 == parity}
+        written += write_error_cdfs(folders, cases, out_dir, stem,
+                                    f"Group size, {'even' if parity == 0 else 'odd'} N")
     return written
 
 

@@ -5,11 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from coopnav.experiments._figures import plot_boxes, save_png_svg
+from coopnav.experiments._figures import write_error_boxes
 from coopnav.experiments._spec import (
     Study,
     metric_stat,
-    metric_values,
     read_summary,
     register,
     write_tables,
@@ -53,16 +52,10 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             f"at {low:g} m (Yang et al., 2020, Table 2); at {high:g} m it reports that the "
             "error grows and that the group suffers less than a lone UAV (SPEC section 6).")
     written = write_tables(rows, out_dir, "Map resolution: position error (m)", note)
-    groups = {f"N = {n}": {f"{alt:g} m": metric_values(folders[case_label(alt, n)],
-                                                      "mean_position_error_m")
-                           for alt in ALTITUDES_M if case_label(alt, n) in folders}
+    layout = {f"N = {n}": {f"{alt:g} m": case_label(alt, n) for alt in ALTITUDES_M}
               for n in SIZES}
-    groups = {key: boxes for key, boxes in groups.items() if boxes}
-    if groups:
-        fig = plot_boxes(groups, "tracked UAV's error averaged over the flight (m)",
-                         "Map resolution: min, quartiles, median, max")
-        written += save_png_svg(fig, out_dir, "boxes")
-    return written
+    return written + write_error_boxes(folders, layout, out_dir,
+                                       "Map resolution: min, quartiles, median, max")
 
 
 STUDY = register(Study(

@@ -6,11 +6,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from coopnav.comms import make_schedule, rounds_by_phase
-from coopnav.experiments._figures import plot_boxes, save_png_svg
+from coopnav.experiments._figures import write_error_boxes
 from coopnav.experiments._spec import (
     Study,
     metric_stat,
-    metric_values,
     read_summary,
     register,
     write_tables,
@@ -54,16 +53,9 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             "averaged over the flight, over trials; measured_m, unmeasured_m: CRL distance "
             "errors. paper_mean_m: Yang et al., 2020, Table 2 (paper schedule only).")
     written = write_tables(rows, out_dir, "Schedule: gossip speed against error", note)
-    groups = {f"N = {n}": {name: metric_values(folders[case_label(name, n)],
-                                               "mean_position_error_m")
-                           for name in SCHEDULES if case_label(name, n) in folders}
-              for n in SIZES}
-    groups = {key: boxes for key, boxes in groups.items() if boxes}
-    if groups:
-        fig = plot_boxes(groups, "tracked UAV's error averaged over the flight (m)",
-                         "Schedules: min, quartiles, median, max")
-        written += save_png_svg(fig, out_dir, "boxes")
-    return written
+    layout = {f"N = {n}": {name: case_label(name, n) for name in SCHEDULES} for n in SIZES}
+    return written + write_error_boxes(folders, layout, out_dir,
+                                       "Schedules: min, quartiles, median, max")
 
 
 STUDY = register(Study(

@@ -7,12 +7,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from coopnav.experiments._figures import plot_cdfs, save_png_svg
+from coopnav.experiments._figures import write_error_cdfs
 from coopnav.experiments._spec import (
     Report,
     Study,
     metric_stat,
-    metric_values,
     read_summary,
     register,
     write_tables,
@@ -71,14 +70,10 @@ def sweep_report(sweep: Sweep) -> Report:
                 f"paper: the paper's verdict (Yang et al., 2020, sec. V; SPEC section 6): the "
                 f"method tolerated every value but {_listed(sweep)}.")
         written = write_tables(rows, out_dir, f"Sensitivity to {sweep.quantity}", note)
-        series = {label: metric_values(folders[label], "mean_position_error_m")
-                  for label in map(sweep.label, sweep.values) if label in folders}
-        if series:
-            fig = plot_cdfs(series, "tracked UAV's error averaged over the flight (m)",
-                            f"Sensitivity to {sweep.quantity}, N = {N_UAVS}",
-                            baseline=sweep.label(sweep.baseline))
-            written += save_png_svg(fig, out_dir, "cdf")
-        return written
+        labels = {label: label for label in map(sweep.label, sweep.values)}
+        return written + write_error_cdfs(folders, labels, out_dir, "cdf",
+                                          f"Sensitivity to {sweep.quantity}, N = {N_UAVS}",
+                                          baseline=sweep.label(sweep.baseline))
 
     return report
 
