@@ -196,6 +196,7 @@ FAULTS = {
     "mag-drift": ["faults.mag_bias={bias_nt=10, drift_ntps=0.5, uavs=[0]}"],
     "link-outage": ["faults.link_outages=[{uavs=[0, 1, 2], start_s=5, end_s=20}]"],
     "initial-error": ["faults.initial_error={offset_m=[20, 20], heading_deg=1}"],
+    "uav-loss": ["faults.uav_loss=[{uav=1, time_s=5}]", "comms.silence_timeout_s=3"],
     "truth-altitude": ["faults.truth_altitude_offset_m=100"],
     "student-t": ["faults.mag_outliers={rate=0.05, sigma_nt=500}", "filter.likelihood=student-t"],
 }

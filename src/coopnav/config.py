@@ -157,6 +157,9 @@ class CommsConfig(Section):
         None, description="for schedule = custom: the cycle of matchings, 0-based pairs"
     )
     loss_probability: float = Field(0.0, ge=0, lt=1, description="per-link, per-step failure")
+    silence_timeout_s: float = Field(
+        10.0, gt=0, le=1e6, description="a UAV not heard from for this long is taken for lost "
+        "and left out of the group for good, s")
 
     @model_validator(mode="after")
     def _custom_needs_matchings(self) -> CommsConfig:
@@ -299,6 +302,13 @@ class LinkOutage(Section):
         return self
 
 
+class UavLoss(Section):
+    """A UAV lost in flight: from ``time_s`` on it neither sends nor ranges, and stops."""
+
+    uav: int = Field(ge=0, description="the UAV lost, 0-based")
+    time_s: float = Field(ge=0, description="when, s from GNSS loss")
+
+
 class InitialError(Section):
     """Error of the group's pose at GNSS loss: the estimators start off by this."""
 
@@ -320,6 +330,7 @@ class FaultsConfig(Section):
     mag_bias: MagneticBias = Field(default_factory=MagneticBias)
     link_outages: list[LinkOutage] = Field(default_factory=list,
                                            description="windows of failed links")
+    uav_loss: list[UavLoss] = Field(default_factory=list, description="UAVs lost in flight")
     initial_error: InitialError = Field(default_factory=InitialError)
     truth_altitude_offset_m: float = Field(
         0.0, ge=0, description="truth flown this much above the navigation map's altitude "
@@ -331,6 +342,7 @@ class FaultsConfig(Section):
                  for name in ("range_outliers", "range_bias", "mag_outliers", "mag_dropouts",
                               "mag_bias")]
         named += [("faults.link_outages", outage.uavs) for outage in self.link_outages]
+        named += [("faults.uav_loss", [loss.uav]) for loss in self.uav_loss]
         return named
 
 
@@ -375,6 +387,13 @@ class Config(Section):
             bad = [k for k in uavs if not 0 <= k < n]
             if bad:
                 raise ValueError(f"{key} names UAV {bad[0]}, not in a group of {n}")
+        lost = [loss.uav for loss in self.faults.uav_loss]
+        if len(set(lost)) < len(lost):
+            raise ValueError("faults.uav_loss names a UAV twice; a UAV is lost once")
+        if self.scenario.tracked_uav in lost:
+            raise ValueError(f"faults.uav_loss names the tracked UAV {self.scenario.tracked_uav}"
+                             ", whose errors the results report; lose another UAV or set "
+                             "scenario.tracked_uav")
         return self
 
 

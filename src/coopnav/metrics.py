@@ -16,12 +16,19 @@ def position_errors_m(estimate: NDArray[np.float64], truth: NDArray[np.float64]
     return np.asarray(np.hypot(estimate[..., 0] - truth[..., 0], estimate[..., 1] - truth[..., 1]))
 
 
+def flying(record: TrialRecord, time_s: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """``(T, N)``: whether each UAV was still in the group (not lost, ``faults.uav_loss``) at
+    each of the times ``time_s`` ``(T,)``; the metrics leave lost UAVs out from their loss."""
+    return np.asarray(np.asarray(time_s)[:, None] < record.lost_at_s[None, :])
+
+
 def distance_error_series(record: TrialRecord) -> tuple[
         NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """|estimated - true| inter-UAV distance per radio step and pair, m.
 
     For the cooperative estimator the distances are the tracked UAV's CRL (EKF) estimate at
     its filter time, as the paper reports them; otherwise the estimates at each radio step.
+    NaN where a UAV of the pair was lost by then, or dropped from the tracked UAV's EKF.
 
     Returns
     -------
@@ -46,30 +53,41 @@ def distance_error_series(record: TrialRecord) -> tuple[
     i, j = np.triu_indices(n, k=1)
     error = np.abs(np.linalg.norm(est[:, i] - est[:, j], axis=-1)
                    - np.linalg.norm(tru[:, i] - tru[:, j], axis=-1))
+    time_s = np.asarray(steps * record.dt_s, dtype=np.float64)
+    present = flying(record, time_s)
+    error[~(present[:, i] & present[:, j])] = np.nan
     pairs = record.schedule.measured_pairs
     measured = np.array([(a, b) in pairs for a, b in zip(i, j, strict=True)], dtype=bool)
-    return np.asarray(steps * record.dt_s, dtype=np.float64), np.asarray(error), measured
+    return time_s, np.asarray(error), measured
 
 
 def distance_errors_m(record: TrialRecord) -> tuple[float | None, float | None]:
     """Mean inter-UAV distance error over time and pairs (:func:`distance_error_series`) for
     the pairs the schedule ranges ("measured") and the rest ("not measured", paper Table 3);
-    ``None`` where a set of pairs is empty."""
+    ``None`` where a set of pairs is empty. A pair counts over the steps it has an error
+    (not NaN), and only if it has one."""
     if record.config.scenario.n_uavs < 2:
         return None, None
     _, error, measured = distance_error_series(record)
-    per_pair = error.mean(axis=0)
-    return (float(per_pair[measured].mean()) if measured.any() else None,
-            float(per_pair[~measured].mean()) if (~measured).any() else None)
+    finite = np.isfinite(error)
+    counts = finite.sum(axis=0)
+    per_pair = np.where(finite, error, 0.0).sum(axis=0) / np.maximum(counts, 1)
+    measured_pairs, unmeasured_pairs = measured & (counts > 0), ~measured & (counts > 0)
+    return (float(per_pair[measured_pairs].mean()) if measured_pairs.any() else None,
+            float(per_pair[unmeasured_pairs].mean()) if unmeasured_pairs.any() else None)
 
 
 def filter_time_errors_m(record: TrialRecord) -> NDArray[np.float64]:
     """Position errors ``(R', N)`` of the filter outputs at their own time k - s (what the
-    authors' code reported), over the radio steps where every filter has output."""
+    authors' code reported), over the radio steps where the tracked UAV's filter has output;
+    NaN for UAVs placed by no filter then."""
     steps = record.filter_radio_step
-    ready = (steps >= 0).all(axis=1)
-    truth = record.truth[record.radio_step_k[steps[ready]], np.arange(steps.shape[1])]
-    return position_errors_m(record.filter_estimate[ready], truth)
+    ready = steps[:, record.config.scenario.tracked_uav] >= 0
+    truth = record.truth[record.radio_step_k[np.maximum(steps[ready], 0)],
+                         np.arange(steps.shape[1])]
+    errors = position_errors_m(record.filter_estimate[ready], truth)
+    errors[steps[ready] < 0] = np.nan
+    return errors
 
 
 def summarize(record: TrialRecord) -> dict[str, Any]:
@@ -77,6 +95,7 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
     tracked = record.config.scenario.tracked_uav
     errors = position_errors_m(record.estimate, record.truth)
     dr_errors = position_errors_m(record.dead_reckoning, record.truth)
+    present = flying(record, record.time_s)
     measured, unmeasured = distance_errors_m(record)
     filter_errors = filter_time_errors_m(record)
     filter_time = float(filter_errors[:, tracked].mean()) if filter_errors.size else None
@@ -85,13 +104,13 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         "estimator": record.config.estimator,
         "n_uavs": record.config.scenario.n_uavs,
         "mean_position_error_m": float(errors[:, tracked].mean()),
-        "mean_position_error_all_m": float(errors.mean()),
+        "mean_position_error_all_m": float(errors[present].mean()),
         "mean_position_error_filter_time_m": filter_time,
         "error_reported_at": "time k: filter output at k - s plus dead reckoning to k (what "
         "the controller flies on); *_filter_time_m: the filter output at its own time k - s",
         "final_position_error_m": float(errors[-1, tracked]),
         "dr_mean_position_error_m": float(dr_errors[:, tracked].mean()),
-        "dr_mean_position_error_all_m": float(dr_errors.mean()),
+        "dr_mean_position_error_all_m": float(dr_errors[present].mean()),
         "distance_error_measured_m": measured,
         "distance_error_unmeasured_m": unmeasured,
         "lag_steps": int(lag.max()) if lag.size else None,
@@ -99,6 +118,7 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         "wall_time_s": record.wall_time_s,
         "seed": record.seed,
         "filter_events": len(record.events),
+        "uavs_lost": int(np.isfinite(record.lost_at_s).sum()),
         "rejected_ranges": int(record.rejected_ranges[-1]) if record.rejected_ranges.size
         else 0,
         "config": record.config.model_dump(mode="json"),

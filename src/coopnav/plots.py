@@ -141,10 +141,15 @@ def plot_comms_rounds(rows: Sequence[dict[str, object]]) -> Figure:
 
 def plot_distance_errors(time_s: NDArray[np.float64], error_m: NDArray[np.float64],
                          measured: NDArray[np.bool_], title: str) -> Figure:
-    """CRL inter-UAV distance error against time: mean over measured and not-measured pairs."""
-    series = {f"{label}: mean {error_m[:, keep].mean():.3f} m": error_m[:, keep].mean(axis=1)
-              for label, keep in (("measured pairs", measured), ("not measured", ~measured))
-              if keep.any()}
+    """CRL inter-UAV distance error against time: mean over measured and not-measured pairs
+    (NaN errors, of pairs with a UAV lost, are left out)."""
+    series = {}
+    for label, keep in (("measured pairs", measured), ("not measured", ~measured)):
+        errors = error_m[:, keep]
+        finite = np.isfinite(errors)
+        if finite.any():
+            per_step = np.where(finite, errors, 0.0).sum(axis=1) / finite.sum(axis=1)
+            series[f"{label}: mean {errors[finite].mean():.3f} m"] = per_step
     return _plot_against_time(time_s, series, "|estimated - true| distance (m)", title)
 
 

@@ -53,6 +53,7 @@ def timeseries_dataset(record: TrialRecord) -> xr.Dataset:
     data["range_m"] = (("radio_time", "uav"), record.range_m)
     data["magnetic_nt"] = (("radio_time", "uav"), record.magnetic_nt)
     data["lag_steps"] = (("radio_time", "uav"), record.lag_steps)
+    data["lost_at_s"] = (("uav",), record.lost_at_s)
     if np.isfinite(record.ess).any():
         data["filter_x_m"] = (("radio_time", "uav"), record.filter_estimate[..., 0])
         data["filter_y_m"] = (("radio_time", "uav"), record.filter_estimate[..., 1])

@@ -52,7 +52,9 @@ class TrialRecord:
     filter time ``filter_radio_step`` (k - s), the tracked UAV's CRL (EKF) estimate of every
     UAV's position ``(R, N, 2)`` at its filter time, and the particle filters' effective
     sample size (NaN where no filter runs), and the count of ranges the tracked UAV's EKF
-    has rejected by its innovation gate (``filter.range_gate_probability``).
+    has rejected by its innovation gate (``filter.range_gate_probability``). ``lost_at_s``
+    ``(N,)``: when each UAV was lost (``faults.uav_loss``), inf if never; from then on it
+    stands still and sends nothing, and the metrics leave it out.
     """
 
     config: Config
@@ -78,6 +80,7 @@ class TrialRecord:
     crl_xy_m: NDArray[np.float64]
     ess: NDArray[np.float64]
     rejected_ranges: NDArray[np.int64]
+    lost_at_s: NDArray[np.float64]
     wall_time_s: float = 0.0
     events: list[tuple[int, float, str]] = field(default_factory=list)
     snapshots: list[Snapshot] = field(default_factory=list)
@@ -142,9 +145,17 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
     mag_noise = sensors.mag_noise(n_steps // mag_every, stream(seed, "magnetometer"))
     faults = SensorFaults.draw(config.faults, n, n_radio, n_steps // mag_every,
                                stream(seed, "range_faults"), stream(seed, "mag_faults"))
+    radio_dt = dt * radio_every
+    lost_at = np.full(n, np.inf)
+    for loss in config.faults.uav_loss:
+        lost_at[loss.uav] = loss.time_s
     network = CommsNetwork(schedule, loss=config.comms.loss_probability,
                            rng=stream(seed, "link_loss"),
-                           outages=outage_steps(config, dt * radio_every))
+                           outages=outage_steps(config, radio_dt),
+                           losses=[(loss.uav, first_radio_step_at(config, loss.time_s, radio_dt))
+                                   for loss in config.faults.uav_loss],
+                           silence_timeout_steps=math.ceil(
+                               config.comms.silence_timeout_s / radio_dt - 1e-9))
 
     start = np.column_stack([lanes.start_xy_m, np.zeros(n)])
     truth = start.copy()
@@ -154,6 +165,8 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
                                dt * radio_every)
     baseline = estimator if isinstance(estimator, DeadReckoning) else DeadReckoning(initial)
     record = _empty_record(config, seed, schedule, lanes, sensors, dt, n_steps, n_radio)
+    record.lost_at_s = lost_at
+    down = np.zeros(n, dtype=bool)
     record.truth[0], record.estimate[0], record.dead_reckoning[0] = truth, initial, initial
     max_steer = np.deg2rad(config.vehicle.max_steer_deg)
     snapshot_steps = set(np.linspace(0, n_radio - 1, config.output.particle_snapshots)
@@ -162,6 +175,12 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
         steer = steering(estimator.poses(), lanes.lane_y_m, config.controller, max_steer)
         speed = np.minimum(lanes.speed_mps((k - 1) * dt), config.vehicle.max_speed_mps)
         turn_rate = yaw_rate(speed, steer, config.vehicle.wheelbase_m)
+        if config.faults.uav_loss:
+            speed = np.where(down, 0.0, speed)
+            turn_rate = np.where(down, 0.0, turn_rate)
+            for uav in np.flatnonzero((lost_at <= k * dt) & ~down):
+                down[uav] = True
+                estimator.on_uav_lost(int(uav))
         truth = advance(truth, speed, turn_rate, dt)
         speed_meas = speed + speed_error[k - 1]
         yaw_meas = turn_rate + yaw_error[k - 1]
@@ -184,13 +203,14 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
             record.partner[r, pairs[:, 0]] = pairs[:, 1]
             record.partner[r, pairs[:, 1]] = pairs[:, 0]
             record.range_m[r, pairs[:, 0]] = record.range_m[r, pairs[:, 1]] = ranges
+            magnetic[down] = np.nan
             record.magnetic_nt[r] = magnetic
             interval = np.s_[k - radio_every:k]
             network.step(make_entries(
                 record.speed_measured_mps[interval].mean(axis=0),
                 record.yaw_rate_measured_rps[interval].mean(axis=0),
                 record.range_m[r], magnetic, record.partner[r]))
-            record.lag_steps[r] = network.lag()
+            record.lag_steps[r] = np.where(down, -1, network.lag())
             estimator.on_exchange(Exchange(r, pairs, ranges, magnetic))
             for name, values in estimator.diagnostics().items():
                 getattr(record, name)[r] = values
@@ -208,14 +228,16 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
 def outage_steps(config: Config, radio_dt_s: float) -> list[tuple[int, int, list[int]]]:
     """``faults.link_outages`` as radio steps: step r (at time (r + 1) radio_dt_s) is in a
     window when ``start_s <= t < end_s``."""
-    # Times past the flight all map to the step after its last.
-    latest_s = config.scenario.duration_s + radio_dt_s
-
-    def first_step_at(time_s: float) -> int:
-        return max(0, math.ceil(min(time_s, latest_s) / radio_dt_s - 1 - 1e-9))
-
-    return [(first_step_at(outage.start_s), first_step_at(outage.end_s), outage.uavs)
+    return [(first_radio_step_at(config, outage.start_s, radio_dt_s),
+             first_radio_step_at(config, outage.end_s, radio_dt_s), outage.uavs)
             for outage in config.faults.link_outages]
+
+
+def first_radio_step_at(config: Config, time_s: float, radio_dt_s: float) -> int:
+    """The first radio step r at or after ``time_s`` (step r is at time (r + 1) radio_dt_s);
+    times past the flight all give the step after its last."""
+    latest_s = config.scenario.duration_s + radio_dt_s
+    return max(0, math.ceil(min(time_s, latest_s) / radio_dt_s - 1 - 1e-9))
 
 
 def believed_start(config: Config, start: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -257,6 +279,6 @@ def _empty_record(config: Config, seed: int | np.random.SeedSequence, schedule: 
         filter_estimate=np.full((n_radio, n, 3), np.nan),
         filter_radio_step=np.full((n_radio, n), -1, dtype=np.int64),
         crl_xy_m=np.full((n_radio, n, 2), np.nan), ess=np.full((n_radio, n), np.nan),
-        rejected_ranges=np.zeros(n_radio, dtype=np.int64),
+        rejected_ranges=np.zeros(n_radio, dtype=np.int64), lost_at_s=np.full(n, np.inf),
         sensors=sensors,
     )

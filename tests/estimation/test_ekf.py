@@ -404,3 +404,47 @@ def test_relative_position_nees_is_consistent():
     inside = np.mean((average >= low) & (average <= high))
     assert inside >= 0.9, (inside, average.mean())
     assert 1.6 < average.mean() < 2.4
+
+
+def test_dropping_a_uav_marginalizes_it_out_exactly():
+    """Dropping UAV 2 and filtering without it gives the others' estimate and covariance of
+    the full filter in which UAV 2 is never ranged: an unobserved state does not move them."""
+    rng = np.random.default_rng(8)
+    n, lost = 5, 2
+    full = RangingEKF(lane_poses(n) + rng.normal(0, 5, (n, 3)), 0.3, 1e-3)
+    full.P = random_covariance(3 * n, rng)
+    shrunk = full.copy()
+    shrunk.drop(lost)
+    assert shrunk.members.tolist() == [0, 1, 3, 4] and shrunk.n_uavs == 4
+    others = np.flatnonzero(np.repeat(np.arange(n) != lost, 3))
+    pairs = np.array([[0, 1], [3, 4], [1, 3], [0, 4]])
+    for _ in range(20):
+        speed, yaw_rate = rng.uniform(40, 60, n), rng.normal(0, 0.01, n)
+        z = true_distances(full.poses, pairs) + rng.normal(0, 1, len(pairs))
+        for ekf in (full, shrunk):
+            ekf.predict(speed, yaw_rate, DT_S)
+            ekf.update_ranges(pairs, z, 1.0)
+    np.testing.assert_allclose(shrunk.x, full.x[others], rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(shrunk.P, full.P[np.ix_(others, others)], rtol=1e-8, atol=1e-10)
+    assert np.isnan(shrunk.poses[lost]).all()
+    np.testing.assert_allclose(np.delete(shrunk.poses, lost, axis=0),
+                               np.delete(full.poses, lost, axis=0), rtol=1e-10)
+    relative = shrunk.relative_positions(3)
+    assert np.isnan(relative[lost]).all() and np.array_equal(relative[3], [0.0, 0.0])
+    np.testing.assert_allclose(shrunk.relative_covariance(1, 4), full.relative_covariance(1, 4),
+                               rtol=1e-8)
+
+
+def test_ranges_to_a_dropped_uav_are_skipped_and_counted():
+    ekf = RangingEKF(lane_poses(4), 0.3, 1e-4)
+    ekf.drop(1)
+    x0, P0 = ekf.x.copy(), ekf.P.copy()
+    ekf.update_ranges([[0, 1], [1, 2]], [900.0, 900.0], 1.0)
+    assert ekf.skipped_pairs == 2
+    assert np.array_equal(ekf.x, x0) and np.array_equal(ekf.P, P0)
+    ekf.update_ranges([[0, 1], [2, 3]], [900.0, 1010.0], 1.0)
+    assert ekf.skipped_pairs == 3 and not np.array_equal(ekf.x, x0)
+    with pytest.raises(ValueError, match="UAV 1 is not in the filter"):
+        ekf.drop(1)
+    with pytest.raises(ValueError, match="UAV 1 is not in the filter"):
+        ekf.relative_positions(1)

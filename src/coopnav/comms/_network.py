@@ -6,8 +6,13 @@ D_k of entries d_k^(j). At step k (see :mod:`coopnav.comms._propagation` for the
 1. every UAV puts its own entry d_k^(i) into its store;
 2. the partners of ``matching(k)`` whose link is up send each other everything they hold
    (all at once for ``full_exchange``); both end with the union;
-3. a packet holding all N entries is complete; each UAV drops its packets older than its
-   newest complete one (they are no longer sent either).
+3. a packet holding the entries of all the UAVs a UAV counts in the group is complete; each
+   UAV drops its packets older than its newest complete one (they are no longer sent either).
+
+A UAV counts every UAV in the group until it has heard nothing of it for longer than the
+silence timeout: no entry of it of a recent step, nor a recent complete packet. It then leaves
+it out for good, so its packets complete without it (no oracle: a lost UAV and one cut off for
+that long look the same). A lost UAV (``losses``) puts no entry in and has no links.
 
 The stores of all UAVs live in one array of bitmasks ``(window, n, words)``: bit j of UAV
 i's row in the slot of step k says that UAV i holds d_k^(j). A step is then a handful of
@@ -70,6 +75,12 @@ class CommsNetwork:
     outages
         Windows of failed links, ``(first step, stop step, UAVs)``: at steps
         ``first <= k < stop`` no two of the UAVs can exchange or range.
+    losses
+        UAVs lost, ``(UAV, first step)``: from that step on the UAV has no links and puts no
+        entry in.
+    silence_timeout_steps
+        Steps without news of a UAV after which a UAV leaves it out of its group; ``None``:
+        never (every packet needs all N entries).
     payloads
         Encode and decode every message and keep each UAV's decoded copies (slower; for
         verification and for estimators that read values from the stores).
@@ -82,11 +93,16 @@ class CommsNetwork:
         Per UAV, the step of its newest complete packet, -1 before the first.
     last_exchange_bytes
         Per link up at the last step, the encoded bytes sent both ways.
+    declared_lost
+        ``(N, N)``: the step at which UAV i left UAV j out of its group for silence, -1 while
+        it counts it.
     """
 
     def __init__(self, schedule: Schedule, *, loss: float = 0.0,
                  rng: np.random.Generator | None = None, payloads: bool = False,
-                 outages: Sequence[tuple[int, int, Collection[int]]] = ()) -> None:
+                 outages: Sequence[tuple[int, int, Collection[int]]] = (),
+                 losses: Sequence[tuple[int, int]] = (),
+                 silence_timeout_steps: int | None = None) -> None:
         if not 0.0 <= loss < 1.0:
             raise CoopnavError(f"link loss must be in [0, 1), got {loss!r}")
         if loss > 0.0 and rng is None:
@@ -101,6 +117,13 @@ class CommsNetwork:
             cut = np.zeros(self.n, dtype=bool)
             cut[list(uavs)] = True
             self._outages.append((int(first), int(stop), cut))
+        self._lost_from = np.full(self.n, np.iinfo(np.int64).max, dtype=np.int64)
+        for uav, first in losses:
+            self._lost_from[uav] = first
+        if silence_timeout_steps is not None and silence_timeout_steps < 1:
+            raise ValueError(f"silence_timeout_steps must be >= 1, got {silence_timeout_steps}")
+        self._timeout = silence_timeout_steps
+        self.declared_lost = np.full((self.n, self.n), -1, dtype=np.int64)
         self.step_index = 0
         self.newest_complete = np.full(self.n, -1, dtype=np.int64)
         self.last_exchange_bytes = np.zeros(0, dtype=np.int64)
@@ -109,6 +132,7 @@ class CommsNetwork:
         for word in range(words):
             bits = min(_WORD_BITS, self.n - word * _WORD_BITS)
             self._full[word] = np.uint64(0xFFFFFFFFFFFFFFFF) >> np.uint64(_WORD_BITS - bits)
+        self._expected = np.tile(self._full, (self.n, 1))
         uavs = np.arange(self.n)
         self._own_word = uavs // _WORD_BITS
         self._own_bit = np.left_shift(np.uint64(1), (uavs % _WORD_BITS).astype(np.uint64))
@@ -154,6 +178,9 @@ class CommsNetwork:
             for start_step, stop_step, cut in self._outages:
                 if start_step <= self.step_index < stop_step:
                     pairs = pairs[~(cut[pairs[:, 0]] & cut[pairs[:, 1]])]
+            down = self._lost_from <= self.step_index
+            if down.any():
+                pairs = pairs[~(down[pairs[:, 0]] | down[pairs[:, 1]])]
             self._links = pairs
         return self._links
 
@@ -198,13 +225,15 @@ class CommsNetwork:
                 raise ValueError(f"expected {self.n} entries, got shape {own.shape}")
         own["uav"] = np.arange(self.n)
         self._truth[slot] = own
-        self._held[slot, np.arange(self.n), self._own_word] = self._own_bit
+        alive = np.flatnonzero(self._lost_from > self.step_index)
+        self._held[slot, alive, self._own_word[alive]] = self._own_bit[alive]
         if self.payloads:
-            self._copies[slot, np.arange(self.n), np.arange(self.n)] = own
+            self._copies[slot, alive, alive] = own[alive]
             self._exchange_payloads(links)
         else:
             self._exchange_bits(links)
         self._complete_and_drop()
+        self._detect_silence()
         self.step_index += 1
         self._links = None
 
@@ -254,17 +283,43 @@ class CommsNetwork:
                 for slot in order if self._steps[slot] >= 0 and self._held[slot, uav].any()]
 
     def _held_mask(self, slot: int, uav: int) -> NDArray[np.bool_]:
-        words = self._held[slot, uav].astype("<u8")
-        bits = np.unpackbits(words.view(np.uint8), bitorder="little")
-        return bits[: self.n].astype(bool)
+        return self._bits(self._held[slot, uav])
+
+    def _bits(self, words: NDArray[np.uint64]) -> NDArray[np.bool_]:
+        """Bitmasks ``(..., words)`` as booleans ``(..., n)``."""
+        octets = words.astype("<u8").view(np.uint8)
+        return np.unpackbits(octets, axis=-1, bitorder="little")[..., : self.n].astype(bool)
+
+    def members(self, uav: int) -> NDArray[np.bool_]:
+        """Shape ``(n,)``: the UAVs that UAV ``uav`` counts in the group."""
+        return self._bits(self._expected[uav])
 
     def _complete_and_drop(self) -> None:
-        complete = (self._held == self._full).all(axis=2) & (self._steps >= 0)[:, None]
+        expected = self._expected[None]
+        complete = ((self._held & expected) == expected).all(axis=2) & (self._steps >= 0)[
+            :, None]
         newest = np.where(complete, self._steps[:, None], -1).max(axis=0)
         np.maximum(self.newest_complete, newest, out=self.newest_complete)
         dropped = (self._steps[:, None] < self.newest_complete[None, :]) & (self._steps >= 0)[
             :, None]
         self._held[dropped] = 0
+
+    def _detect_silence(self) -> None:
+        """Leave out of each UAV's group the UAVs it has no news of from the last
+        ``silence_timeout_steps`` steps (an entry of such a step, or a complete packet of one,
+        which holds every UAV counted)."""
+        horizon = self.step_index - (self._timeout or 0)
+        if self._timeout is None or horizon <= 0:
+            return
+        heard = np.bitwise_or.reduce(self._held[self._steps >= horizon], axis=0)
+        vouched = self.newest_complete >= horizon
+        heard[vouched] |= self._expected[vouched]
+        heard[np.arange(self.n), self._own_word] |= self._own_bit
+        silent = self._expected & ~heard
+        if not silent.any():
+            return
+        self._expected &= ~silent
+        self.declared_lost[self._bits(silent)] = self.step_index
 
     def lag(self) -> NDArray[np.int64]:
         """Per UAV, the age (steps) of its newest complete packet after the last step; -1 if
@@ -314,8 +369,8 @@ class PacketStore:
         return self.network._held_mask(slot, self.uav)
 
     def is_complete(self, step: int) -> bool:
-        """Whether packet D_step holds all N entries."""
-        return bool(self.holds(step).all())
+        """Whether packet D_step holds the entries of every UAV this one counts in the group."""
+        return bool(self.holds(step)[self.network.members(self.uav)].all())
 
     def entries(self, step: int) -> NDArray[np.void]:
         """The held entries of step ``step`` (:data:`ENTRY_DTYPE`, by UAV), possibly none.

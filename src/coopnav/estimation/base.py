@@ -49,6 +49,10 @@ class Estimator(Protocol):
         """Use a radio step's ranges and magnetic readings."""
         ...
 
+    def on_uav_lost(self, uav: int) -> None:
+        """UAV ``uav`` has failed (it computes nothing more; the others are not told)."""
+        ...
+
     def diagnostics(self) -> dict[str, NDArray[np.float64] | NDArray[np.int64]]:
         """Per-radio-step values to record, by :class:`~coopnav.simulation.TrialRecord` field
         (``filter_estimate``, ``filter_radio_step``, ``crl_xy_m``, ``ess``,

@@ -7,6 +7,11 @@ odometry and weighs its particles by all N magnetic readings of step r at the po
 EKF's relative positions give. The filters therefore run s steps behind (s = the lag from the
 comms model), and the estimate handed to the controller at step k is the filter output at
 k - s plus the UAV's own dead reckoning from k - s to k (paper eq. 9).
+
+A UAV that a filtering UAV's store leaves out of the group for silence (see
+:class:`coopnav.comms.CommsNetwork`) is dropped from that UAV's EKF, so its readings leave
+the particle filter's weights too, and the group goes on without it. A UAV placed by no filter
+(dropped from the tracked UAV's EKF, or lost itself) goes on by its own dead reckoning.
 """
 
 from __future__ import annotations
@@ -105,6 +110,7 @@ class CooperativeEstimator:
         self._pending_speed: list[NDArray[np.float64]] = []
         self._pending_yaw: list[NDArray[np.float64]] = []
         self._now = np.array(initial_poses, dtype=np.float64)
+        self._down = np.zeros(n, dtype=bool)
         self.filter_poses = np.array(initial_poses, dtype=np.float64)
         self.filter_steps = np.full(n, -1, dtype=np.int64)
 
@@ -119,6 +125,13 @@ class CooperativeEstimator:
         self._pending_yaw.append(np.array(yaw_rate_rps))
         self._now = motion_model(self._now, speed_mps, yaw_rate_rps, dt_s)
 
+    def on_uav_lost(self, uav: int) -> None:
+        """UAV ``uav`` has failed: it runs no filters from now on (the others are not told)."""
+        self._down[uav] = True
+        if self.per_vehicle and uav in self._filter_step:
+            self.filtering.remove(uav)
+            del self._filter_step[uav]
+
     def on_exchange(self, exchange: Exchange) -> None:
         """Run each filtering UAV's filters over the packets that completed in its store."""
         self._intervals.append(_Interval(exchange.step, np.array(self._pending_speed),
@@ -126,6 +139,7 @@ class CooperativeEstimator:
         self._pending_speed, self._pending_yaw = [], []
         newest = self._network.newest_complete
         for i in self.filtering:
+            self._drop_silent(i)
             store = self._network.store(i)
             received = self._received[i]
             if self._filter_step[i] < newest[i]:
@@ -169,13 +183,25 @@ class CooperativeEstimator:
         return [(i, event.time_s, event.kind) for i, pf in self._pf.items()
                 for event in pf.events]
 
+    def _drop_silent(self, uav: int) -> None:
+        """Drop from ``uav``'s EKF the UAVs its store has left out of the group."""
+        ekf = self._ekf[uav]
+        left_out = self._network.declared_lost[uav] >= 0
+        if np.count_nonzero(left_out) > ekf.group_size - ekf.n_uavs:
+            for other in ekf.members[left_out[ekf.members]]:
+                ekf.drop(int(other))
+
     def _process(self, uav: int, step: int, held: NDArray[np.void] | None,
                  latest: NDArray[np.void]) -> None:
-        """Filter packet D_step on ``uav``: ``held`` its entries there (all N when complete,
-        some or none when the packet was dropped incomplete), ``latest`` the newest complete
-        packet, whose odometry stands in for entries never received (0.2 s apart)."""
+        """Filter packet D_step on ``uav``: ``held`` its entries there (those of every UAV it
+        counts when complete, some or none when the packet was dropped incomplete),
+        ``latest`` the newest complete packet, whose odometry stands in for entries never
+        received (0.2 s apart)."""
         ekf, pf = self._ekf[uav], self._pf[uav]
-        entries = latest.copy()
+        entries = np.zeros(self.n, dtype=latest.dtype)
+        entries["uav"] = np.arange(self.n)
+        entries["speed_mps"] = entries["yaw_rate_rps"] = np.nan
+        entries[latest["uav"].astype(np.int64)] = latest
         entries["range_m"] = np.nan
         entries["partner"] = -1
         entries["magnetic_nt"] = np.nan
@@ -203,7 +229,8 @@ class CooperativeEstimator:
         raise KeyError(f"odometry of radio step {step} is no longer kept")
 
     def _place(self) -> None:
-        """Filter outputs at each UAV's filter time, then own dead reckoning up to now."""
+        """Filter outputs at each UAV's filter time, then own dead reckoning up to now; a UAV
+        placed by no filter (NaN here) goes on from its current estimate."""
         if self.per_vehicle:
             for i in self.filtering:
                 self.filter_poses[i] = self._pf[i].estimate()[:3]
@@ -221,14 +248,18 @@ class CooperativeEstimator:
             placed[t] = (x, y, heading)
             self.filter_poses[:] = placed
             self.filter_steps[:] = self._filter_step[t]
+        detached = self._down | np.isnan(self.filter_poses[:, 0])
+        self.filter_poses[detached] = np.nan
+        self.filter_steps[detached] = -1
         now = self.filter_poses.copy()
         for interval in self._intervals:
-            ahead = interval.step > self.filter_steps
+            ahead = (interval.step > self.filter_steps) & ~detached
             if not ahead.any():
                 continue
             for speed, yaw in zip(interval.speed_mps, interval.yaw_rate_rps, strict=True):
                 moved = motion_model(now, speed, yaw, self._odometry_dt)
                 now[ahead] = moved[ahead]
+        now[detached] = self._now[detached]
         self._now = now
 
 

@@ -44,6 +44,9 @@ class DeadReckoning:
     def on_exchange(self, exchange: Exchange) -> None:
         """Dead reckoning uses no ranges or magnetic readings."""
 
+    def on_uav_lost(self, uav: int) -> None:
+        """Each UAV reckons on its own: nothing to change."""
+
     def diagnostics(self) -> dict[str, NDArray[np.float64] | NDArray[np.int64]]:
         """Nothing beyond the pose estimates."""
         return {}

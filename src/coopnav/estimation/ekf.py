@@ -7,6 +7,11 @@ matching, ``h_ij = ||p_i - p_j||`` (eq. 7). Ranges carry no absolute information
 group's shape, not where the group is nor how it is turned (the rotation gamma is left to
 CML, section III.C).
 
+A UAV taken for lost is dropped from the filter (:meth:`RangingEKF.drop`): its rows and
+columns leave the state, which marginalizes it out exactly, and the group shrinks. The state
+holds the UAVs of :attr:`RangingEKF.members` in order; every argument and result is by UAV of
+the original group, with NaN for the UAVs dropped.
+
 The equations are the standard EKF the paper cites (Simon, Optimal State Estimation, 2006),
 with the Joseph form of the covariance update (ibid., chapter 5) for robustness.
 """
@@ -112,9 +117,13 @@ class RangingEKF:
     Attributes
     ----------
     x
-        ``(3N,)`` state ``[x1 y1 th1 ... xN yN thN]``, m and rad.
+        ``(3N',)`` state ``[x1 y1 th1 ... xN' yN' thN']`` of the ``N'`` members, m and rad.
     P
-        ``(3N, 3N)`` state covariance.
+        ``(3N', 3N')`` state covariance.
+    group_size
+        ``N``, the group the filter started with.
+    members
+        The UAVs in the state, ascending (all ``N`` until one is dropped).
     skipped_pairs
         Pairs left out because their predicted distance was below ``MIN_PREDICTED_RANGE_M``.
     rejected_ranges
@@ -145,18 +154,42 @@ class RangingEKF:
                                 else float(chi2.ppf(gate_probability, df=1)))
         self.skipped_pairs = 0
         self.rejected_ranges = 0
+        self.group_size = n
+        self.members = np.arange(n)
+        self._index = np.arange(n)
 
     @property
     def n_uavs(self) -> int:
-        """Group size N."""
+        """Number of UAVs in the state, ``N'``."""
         return self.x.size // 3
 
     @property
     def poses(self) -> NDArray[np.float64]:
-        """``(N, 3)`` read-only view of the estimated poses: x m, y m, heading rad."""
-        view = self.x.reshape(-1, 3).view()
+        """``(N, 3)`` read-only estimated poses, x m, y m, heading rad; NaN rows for UAVs
+        dropped. A view of the state while none is."""
+        view = self._by_uav(self.x.reshape(-1, 3))
         view.flags.writeable = False
         return view
+
+    def drop(self, uav: int) -> None:
+        """Leave UAV ``uav`` out from now on: its rows and columns leave ``x`` and ``P``."""
+        at = self._member(uav)
+        keep = np.ones(self.x.size, dtype=bool)
+        keep[3 * at: 3 * at + 3] = False
+        self.x = self.x[keep]
+        self.P = self.P[np.ix_(keep, keep)]
+        self._odometry_variance = self._odometry_variance[self.members != uav]
+        self.members = self.members[self.members != uav]
+        self._index = np.full(self.group_size, -1)
+        self._index[self.members] = np.arange(self.members.size)
+
+    def _by_uav(self, rows: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Per-member rows as per-UAV rows of the group, NaN for the UAVs dropped."""
+        if self.members.size == self.group_size:
+            return rows.view()
+        full = np.full((self.group_size, *rows.shape[1:]), np.nan)
+        full[self.members] = rows
+        return full
 
     def predict(self, speed_mps: ArrayLike, yaw_rate_rps: ArrayLike, dt_s: float,
                 state_noise: NDArray[np.float64] | None = None) -> None:
@@ -164,11 +197,16 @@ class RangingEKF:
 
         ``x = f(x, u)``; ``P = F P F^T + Q`` with ``Q = G diag(sigma_v^2, sigma_w^2) G^T``,
         or, when given, ``Q`` = the per-UAV 3x3 blocks ``state_noise`` ``(N, 3, 3)`` added to
-        the state directly (the authors' tuning, see :func:`authors_state_noise`).
+        the state directly (the authors' tuning, see :func:`authors_state_noise`). Values of
+        UAVs dropped are ignored.
         """
         n = self.n_uavs
-        speed = np.broadcast_to(np.asarray(speed_mps, dtype=np.float64), (n,))
-        yaw_rate = np.broadcast_to(np.asarray(yaw_rate_rps, dtype=np.float64), (n,))
+        group = (self.group_size,)
+        speed = np.broadcast_to(np.asarray(speed_mps, dtype=np.float64), group)[self.members]
+        yaw_rate = np.broadcast_to(np.asarray(yaw_rate_rps, dtype=np.float64), group)[
+            self.members]
+        if state_noise is not None and n < self.group_size:
+            state_noise = state_noise[self.members]
         poses = self.x.reshape(n, 3)
         F, G = motion_jacobians(poses, speed, yaw_rate, dt_s)
         Q = ((G * self._odometry_variance[:, None, :]) @ G.transpose(0, 2, 1)
@@ -193,7 +231,8 @@ class RangingEKF:
         Parameters
         ----------
         pairs
-            ``(P, 2)`` 0-based UAV indices of the ranged pairs (the paper: one matching).
+            ``(P, 2)`` 0-based UAV indices of the ranged pairs (the paper: one matching);
+            pairs with a UAV dropped are left out (counted in :attr:`skipped_pairs`).
         ranges_m
             ``(P,)`` measured distances, m.
         sigma_range_m
@@ -204,6 +243,11 @@ class RangingEKF:
         if z.size != pairs.shape[0]:
             raise ValueError(f"{pairs.shape[0]} pairs but {z.size} ranges")
         sigma = np.broadcast_to(np.asarray(sigma_range_m, dtype=np.float64), z.shape)
+        if self.members.size < self.group_size:
+            pairs = self._index[pairs]
+            kept = (pairs >= 0).all(axis=1)
+            self.skipped_pairs += int(np.count_nonzero(~kept))
+            pairs, z, sigma = pairs[kept], z[kept], sigma[kept]
         positions = self.x.reshape(-1, 3)[:, :2]
         delta = positions[pairs[:, 0]] - positions[pairs[:, 1]]
         h = np.hypot(delta[:, 0], delta[:, 1])
@@ -239,14 +283,22 @@ class RangingEKF:
         self.P = self.P + (X + X.T)
 
     def relative_positions(self, reference: int) -> NDArray[np.float64]:
-        """``(N, 2)`` positions relative to UAV ``reference``, ``p_j - p_ref`` (eq. 9), m."""
+        """``(N, 2)`` positions relative to UAV ``reference``, ``p_j - p_ref`` (eq. 9), m;
+        NaN rows for UAVs dropped. ``reference`` must be a member."""
         positions = self.x.reshape(-1, 3)[:, :2]
-        return np.asarray(positions - positions[reference])
+        return self._by_uav(positions - positions[self._member(reference)])
 
     def relative_covariance(self, i: int, j: int) -> NDArray[np.float64]:
         """``(2, 2)`` covariance of ``p_i - p_j``, m^2: ``P_ii + P_jj - P_ij - P_ji`` (xy parts)."""
+        i, j = self._member(i), self._member(j)
         blocks = self.P.reshape(self.n_uavs, 3, self.n_uavs, 3)[:, :2, :, :2]
         return np.asarray(blocks[i, :, i] + blocks[j, :, j] - blocks[i, :, j] - blocks[j, :, i])
+
+    def _member(self, uav: int) -> int:
+        """Position of UAV ``uav`` in the state."""
+        if not 0 <= uav < self.group_size or self._index[uav] < 0:
+            raise ValueError(f"UAV {uav} is not in the filter (members {self.members.tolist()})")
+        return int(self._index[uav])
 
     def copy(self) -> RangingEKF:
         """An independent copy: state, covariance, settings and counters."""

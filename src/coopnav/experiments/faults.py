@@ -46,6 +46,8 @@ FAULTS = (
     Fault("link-loss", "every link fails 10 % of the steps", ("comms.loss_probability=0.1",)),
     Fault("link-outage", "UAVs 0-3 cut from each other from 300 s to 900 s",
           ("faults.link_outages=[{uavs=[0, 1, 2, 3], start_s=300, end_s=900}]",)),
+    Fault("uav-loss", "UAV 3 lost at 300 s and UAV 6 at 600 s (found by their silence)",
+          ("faults.uav_loss=[{uav=3, time_s=300}, {uav=6, time_s=600}]",)),
     Fault("range-outliers", "5 % of ranges off by 50 m x t(3)",
           ("faults.range_outliers={rate=0.05, sigma_m=50}",), (GATED,)),
     Fault("range-bias", "UAV 1's radio reads 5 m long",
@@ -121,7 +123,7 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
 
 STUDY = register(Study(
     name="faults",
-    description=f"N = {N_UAVS} through one fault at a time (link loss and outage, range "
+    description=f"N = {N_UAVS} through one fault at a time (link loss and outage, UAV loss, range "
     "outliers and bias, magnetometer outliers, dropouts, bias and drift, map error, initial "
     "error), Gaussian against Student-t likelihood: error per case vs the baseline",
     cases=fault_cases(),
