@@ -13,6 +13,7 @@ from coopnav.comms import (
     decode_message,
     knodel_schedule,
     make_entries,
+    make_schedule,
     paper_schedule,
 )
 from coopnav.errors import CoopnavError
@@ -140,3 +141,41 @@ def test_bad_arguments():
         network.step(np.zeros(3, dtype=network._truth.dtype))
     with pytest.raises(IndexError):
         network.store(4)
+
+
+@pytest.mark.parametrize("payloads", [False, True])
+def test_a_dropped_packet_keeps_what_the_store_held_until_the_next_step(payloads):
+    """After each step, a packet older than the newest complete one is gone from the store,
+    and ``dropped_entries`` gives what the store held of it when it went: at least what it held
+    after the step before, from the step's measured entries, and nothing of packets kept."""
+    n = 7
+    network = CommsNetwork(make_schedule("paper", n), loss=0.3, rng=np.random.default_rng(2),
+                           payloads=payloads)
+    rng = np.random.default_rng(4)
+    before: dict[tuple[int, int], np.ndarray] = {}
+    truth = {}
+    drops = 0
+    for step in range(80):
+        entries = make_entries(rng.normal(50, 1, n), rng.normal(0, 0.01, n),
+                               rng.normal(1000, 1, n), rng.normal(0, 100, n), np.full(n, -1))
+        network.step(entries)
+        truth[step] = entries
+        for uav in range(n):
+            store = network.store(uav)
+            for (who, k), held in before.items():
+                if who != uav:
+                    continue
+                dropped = store.dropped_entries(k)
+                if k in store.steps():
+                    assert dropped is None
+                    continue
+                if k < network.newest_complete[uav] and held.size:
+                    assert dropped is not None
+                    assert set(held["uav"].tolist()) <= set(dropped["uav"].tolist())
+                    uavs = dropped["uav"].astype(int)
+                    np.testing.assert_array_equal(dropped["magnetic_nt"],
+                                                  truth[k]["magnetic_nt"][uavs])
+                    drops += 1
+        before = {(uav, k): network.store(uav).entries(k)
+                  for uav in range(n) for k in network.store(uav).steps()}
+    assert drops > 50

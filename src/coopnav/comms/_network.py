@@ -139,6 +139,9 @@ class CommsNetwork:
         self._all_pairs = np.array([(i, j) for i in range(self.n) for j in range(i + 1, self.n)],
                                    dtype=np.intp).reshape(-1, 2)
         self._links: NDArray[np.intp] | None = None
+        self._dropped_uav = np.zeros(0, dtype=np.intp)
+        self._dropped_step = np.zeros(0, dtype=np.int64)
+        self._dropped_held = np.zeros((0, len(self._full)), dtype=np.uint64)
         self._allocate(_INITIAL_WINDOW)
 
     def _allocate(self, window: int) -> None:
@@ -302,6 +305,9 @@ class CommsNetwork:
         np.maximum(self.newest_complete, newest, out=self.newest_complete)
         dropped = (self._steps[:, None] < self.newest_complete[None, :]) & (self._steps >= 0)[
             :, None]
+        slots, self._dropped_uav = np.nonzero(dropped & self._held.any(axis=2))
+        self._dropped_step = self._steps[slots]
+        self._dropped_held = self._held[slots, self._dropped_uav]
         self._held[dropped] = 0
 
     def _detect_silence(self) -> None:
@@ -385,6 +391,20 @@ class PacketStore:
         if self.network.payloads:
             return self.network._copies[slot, self.uav, mask].copy()
         return self.network._truth[slot, mask].copy()
+
+    def dropped_entries(self, step: int) -> NDArray[np.void] | None:
+        """The entries this store held of packet D_step when the last step dropped it (older
+        than a newer complete packet), or ``None`` if the last step dropped no such packet
+        here. Until the next step they are still in the slot of ``step``."""
+        net = self.network
+        found = np.flatnonzero((net._dropped_uav == self.uav) & (net._dropped_step == step))
+        if not found.size:
+            return None
+        mask = net._bits(net._dropped_held[found[0]])
+        slot = step % len(net._steps)
+        if net.payloads:
+            return net._copies[slot, self.uav, mask].copy()
+        return net._truth[slot, mask].copy()
 
     def newest_complete(self) -> tuple[int, NDArray[np.void]] | None:
         """``(k, entries)`` of the newest complete packet, or ``None`` before the first."""

@@ -16,28 +16,18 @@ the particle filter's weights too, and the group goes on without it. A UAV place
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
 from coopnav.comms import CommsNetwork
 from coopnav.config import Config
+from coopnav.estimation._odometry_log import OdometryLog
 from coopnav.estimation.base import Exchange
 from coopnav.estimation.dead_reckoning import motion_model
 from coopnav.estimation.ekf import RangingEKF, authors_range_sigma, authors_state_noise
 from coopnav.estimation.particle import MagneticParticleFilter, ParticleFilterSettings
 from coopnav.maps import MagneticMap
 from coopnav.sensors import SensorModel
-
-
-@dataclass
-class _Interval:
-    """The odometry samples ``(E, N)`` of one radio step, as every UAV measured them."""
-
-    step: int
-    speed_mps: NDArray[np.float64]
-    yaw_rate_rps: NDArray[np.float64]
 
 
 class CooperativeEstimator:
@@ -102,11 +92,7 @@ class CooperativeEstimator:
             self._state_noise = None
             self._range_sigma = sensors.sigma_range_m
         self._filter_step = dict.fromkeys(self.filtering, -1)
-        # What each filtering UAV has received of packets its filters have not reached yet:
-        # a packet that completes after a newer one is dropped from the store (the paper's
-        # rule), and these are the entries of it the UAV had received until then.
-        self._received: dict[int, dict[int, NDArray[np.void]]] = {i: {} for i in self.filtering}
-        self._intervals: list[_Interval] = []
+        self._odometry = OdometryLog()
         self._pending_speed: list[NDArray[np.float64]] = []
         self._pending_yaw: list[NDArray[np.float64]] = []
         self._now = np.array(initial_poses, dtype=np.float64)
@@ -134,29 +120,24 @@ class CooperativeEstimator:
 
     def on_exchange(self, exchange: Exchange) -> None:
         """Run each filtering UAV's filters over the packets that completed in its store."""
-        self._intervals.append(_Interval(exchange.step, np.array(self._pending_speed),
-                                         np.array(self._pending_yaw)))
+        self._odometry.add(exchange.step, np.array(self._pending_speed),
+                           np.array(self._pending_yaw))
         self._pending_speed, self._pending_yaw = [], []
-        newest = self._network.newest_complete
         for i in self.filtering:
             self._drop_silent(i)
-            store = self._network.store(i)
-            received = self._received[i]
-            if self._filter_step[i] < newest[i]:
-                latest = store.entries(int(newest[i]))
-                while self._filter_step[i] < newest[i]:
-                    step = self._filter_step[i] + 1
-                    held = store.entries(step) if store.is_complete(step) else received.get(step)
-                    self._process(i, step, held, latest)
-                    self._filter_step[i] = step
-            for step in [k for k in received if k <= self._filter_step[i]]:
-                del received[step]
-            for step in store.steps():
-                if step > self._filter_step[i]:
-                    received[step] = store.entries(step)
+            newest = int(self._network.newest_complete[i])
+            if self._filter_step[i] < newest:
+                # The packets before the newest complete one were dropped by this step (the
+                # paper's rule): the filters take what the store held of them then.
+                store = self._network.store(i)
+                latest = store.entries(newest)
+                for step in range(self._filter_step[i] + 1, newest):
+                    self._process(i, step, store.dropped_entries(step), latest)
+                self._process(i, newest, latest, latest)
+                self._filter_step[i] = newest
         self._place()
         oldest = min(self._filter_step.values())
-        self._intervals = [iv for iv in self._intervals if iv.step > oldest]
+        self._odometry.forget_through(oldest)
 
     def diagnostics(self) -> dict[str, NDArray[np.float64] | NDArray[np.int64]]:
         """Filter outputs at filter time and their steps, the tracked UAV's CRL estimate of
@@ -210,8 +191,8 @@ class CooperativeEstimator:
         ekf.predict(entries["speed_mps"].astype(np.float64),
                     entries["yaw_rate_rps"].astype(np.float64), self._radio_dt,
                     self._state_noise)
-        own = self._interval(step)
-        pf.predict(own.speed_mps[:, uav], own.yaw_rate_rps[:, uav], self._odometry_dt,
+        speed, yaw_rate = self._odometry.at(step)
+        pf.predict(speed[:, uav], yaw_rate[:, uav], self._odometry_dt,
                    self._sensors.sigma_v_mps[uav], self._sensors.sigma_yaw_rate_rps[uav])
         pairs, ranges = _ranged_pairs(entries)
         if pairs.size:
@@ -221,12 +202,6 @@ class CooperativeEstimator:
         if np.isfinite(readings).any():
             pf.update(ekf.relative_positions(uav), readings, self._sensors.sigma_mag_nt,
                       (step + 1) * self._radio_dt)
-
-    def _interval(self, step: int) -> _Interval:
-        for interval in self._intervals:
-            if interval.step == step:
-                return interval
-        raise KeyError(f"odometry of radio step {step} is no longer kept")
 
     def _place(self) -> None:
         """Filter outputs at each UAV's filter time, then own dead reckoning up to now; a UAV
@@ -251,26 +226,35 @@ class CooperativeEstimator:
         detached = self._down | np.isnan(self.filter_poses[:, 0])
         self.filter_poses[detached] = np.nan
         self.filter_steps[detached] = -1
-        now = self.filter_poses.copy()
-        for interval in self._intervals:
-            ahead = (interval.step > self.filter_steps) & ~detached
-            if not ahead.any():
-                continue
-            for speed, yaw in zip(interval.speed_mps, interval.yaw_rate_rps, strict=True):
-                moved = motion_model(now, speed, yaw, self._odometry_dt)
-                now[ahead] = moved[ahead]
+        first = int(self.filter_steps[~detached].min()) + 1
+        if first <= self._odometry.newest:
+            # Each UAV's odometry samples after its filter step (zero before), integrated
+            # with the motion model (eq. 6) as running sums over the samples.
+            (speed, yaw_rate), steps = self._odometry.since(first)
+            if self.per_vehicle:
+                after = steps[:, None] > self.filter_steps[None, :]
+                speed, yaw_rate = speed * after, yaw_rate * after
+            dt = self._odometry_dt
+            heading = self.filter_poses[:, 2] + np.cumsum(dt * yaw_rate, axis=0)
+            now = self.filter_poses.copy()
+            now[:, 0] += (dt * speed * np.cos(heading)).sum(axis=0)
+            now[:, 1] += (dt * speed * np.sin(heading)).sum(axis=0)
+            now[:, 2] = heading[-1]
+        else:
+            now = self.filter_poses.copy()
         now[detached] = self._now[detached]
         self._now = now
 
 
 def _ranged_pairs(entries: NDArray[np.void]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """The step's ranged pairs ``(P, 2)`` (i < j) and ranges, from whichever of the two
-    partners' entries is present."""
-    uav = np.arange(entries.size)
+    """The step's ranged pairs ``(P, 2)`` (i < j, in order) and ranges, from whichever of
+    the two partners' entries is present (both hold the same range)."""
+    n = entries.size
     partner = entries["partner"].astype(np.int64)
     present = (partner >= 0) & np.isfinite(entries["range_m"])
-    first = np.minimum(uav, partner)[present]
-    second = np.maximum(uav, partner)[present]
-    keys, index = np.unique(first * entries.size + second, return_index=True)
-    pairs = np.column_stack([keys // entries.size, keys % entries.size])
-    return pairs, entries["range_m"][present][index].astype(np.float64)
+    uav = np.flatnonzero(present)
+    ranges = np.full((n, n), np.nan)
+    ranges[np.minimum(uav, partner[present]), np.maximum(uav, partner[present])] = (
+        entries["range_m"][present])
+    first, second = np.nonzero(np.isfinite(ranges))
+    return np.column_stack([first, second]), ranges[first, second]

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.stats import chi2
 
-from coopnav.estimation.dead_reckoning import motion_model
+from coopnav.estimation import _ekf_kernels
 from coopnav.vehicles import wrap_angle
 
 #: Initial position uncertainty per axis: every pose is known to about 1 m at GNSS loss
@@ -37,6 +37,8 @@ INITIAL_SIGMA_HEADING_RAD = float(np.deg2rad(0.1))
 MIN_PREDICTED_RANGE_M = 1e-3
 #: Below this yaw-rate sigma the authors' code inflates it tenfold in Q (init_ekf.m).
 AUTHORS_YAW_INFLATION_BELOW_RPS = np.deg2rad(0.5)
+#: ``state_noise`` for the kernel when Q comes from the odometry variances.
+_NO_STATE_NOISE = np.zeros((0, 3, 3))
 
 
 def motion_jacobians(poses: NDArray[np.float64], speed_mps: NDArray[np.float64],
@@ -205,24 +207,14 @@ class RangingEKF:
         speed = np.broadcast_to(np.asarray(speed_mps, dtype=np.float64), group)[self.members]
         yaw_rate = np.broadcast_to(np.asarray(yaw_rate_rps, dtype=np.float64), group)[
             self.members]
-        if state_noise is not None and n < self.group_size:
+        if state_noise is None:
+            state_noise = _NO_STATE_NOISE
+        elif n < self.group_size:
             state_noise = state_noise[self.members]
-        poses = self.x.reshape(n, 3)
-        F, G = motion_jacobians(poses, speed, yaw_rate, dt_s)
-        Q = ((G * self._odometry_variance[:, None, :]) @ G.transpose(0, 2, 1)
-             if state_noise is None else state_noise)
-        x = motion_model(poses, speed, yaw_rate, dt_s).ravel()
-        x[2::3] = wrap_angle(x[2::3])
-        self.x = x
-        # F is block diagonal, so F P F^T is two batched products of 3x3 blocks with 3-row
-        # strips, O(N^2); and since P is symmetric, F P F^T = F (F P)^T: the column-side
-        # product is a second row-side one.
-        m = 3 * n
-        FP = np.matmul(F, self.P.reshape(n, 3, m)).reshape(m, m)
-        P = np.matmul(F, FP.T.reshape(n, 3, m)).reshape(m, m)
-        uav = np.arange(n)
-        P.reshape(n, 3, n, 3)[uav, :, uav, :] += Q
-        self.P = _symmetrised(P)
+        self._own_arrays()
+        _ekf_kernels.predict(self.x, self.P, np.ascontiguousarray(speed),
+                             np.ascontiguousarray(yaw_rate), float(dt_s),
+                             self._odometry_variance, np.ascontiguousarray(state_noise))
 
     def update_ranges(self, pairs: ArrayLike, ranges_m: ArrayLike,
                       sigma_range_m: ArrayLike) -> None:
@@ -253,34 +245,19 @@ class RangingEKF:
         h = np.hypot(delta[:, 0], delta[:, 1])
         defined = h >= MIN_PREDICTED_RANGE_M
         self.skipped_pairs += int(np.count_nonzero(~defined))
-        pairs, z, R, h = pairs[defined], z[defined], sigma[defined] ** 2, h[defined]
+        pairs, z, R = pairs[defined], z[defined], sigma[defined] ** 2
         if z.size == 0:
             return
-        H = range_jacobian(self.x, pairs)
-        y = z - h
-        HP = H @ self.P
-        S = HP @ H.T + np.diag(R)
-        if self.gate_probability is not None:
-            accepted = y**2 <= self._gate_threshold * np.diag(S)
-            self.rejected_ranges += int(np.count_nonzero(~accepted))
-            HP, y = HP[accepted], y[accepted]
-            S = S[np.ix_(accepted, accepted)]
-            if y.size == 0:
-                return
-        # S is small (one row per pair) and bounded below by R, so its inverse is well
-        # conditioned; the explicit inverse is several times faster than a solve with 3N
-        # right-hand sides.
-        K = HP.T @ np.linalg.inv(S)
-        x = self.x + K @ y
-        x[2::3] = wrap_angle(x[2::3])
-        self.x = x
-        # Joseph form, (I - KH) P (I - KH)^T + K R K^T, multiplied out: for any gain K it
-        # equals P + L K^T + K L^T with L = K S / 2 - P H^T. That keeps its first-order
-        # insensitivity to errors in K, costs one 3N x 3N product of rank P, and is symmetric
-        # by construction (X + X^T is exactly symmetric in floating point).
-        L = K @ (S / 2) - HP.T
-        X = L @ K.T
-        self.P = self.P + (X + X.T)
+        self._own_arrays()
+        self.rejected_ranges += _ekf_kernels.update_ranges(
+            self.x, self.P, np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1]),
+            np.ascontiguousarray(z), np.ascontiguousarray(R), self._gate_threshold)
+
+    def _own_arrays(self) -> None:
+        """Make ``x`` and ``P`` C-contiguous float64 arrays the kernels may write to (they
+        may have been set from outside)."""
+        self.x = np.require(self.x, np.float64, ["C", "W", "O"])
+        self.P = np.require(self.P, np.float64, ["C", "W", "O"])
 
     def relative_positions(self, reference: int) -> NDArray[np.float64]:
         """``(N, 2)`` positions relative to UAV ``reference``, ``p_j - p_ref`` (eq. 9), m;
@@ -327,8 +304,3 @@ def authors_range_sigma(sigma_range_m: ArrayLike, update_dt_s: float) -> NDArray
     return np.sqrt(np.asarray(sigma_range_m, dtype=np.float64) * update_dt_s)
 
 
-def _symmetrised(P: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(P + P^T) / 2``: removes the rounding asymmetry that would otherwise accumulate."""
-    out = np.add(P, P.T)
-    out *= 0.5
-    return out

@@ -1,0 +1,146 @@
+"""Compiled steps of the ranging EKF (:class:`coopnav.estimation.ekf.RangingEKF`).
+
+The filter's matrices are small (3N x 3N, N = 4 to 64) and sparse in a known way: the motion
+Jacobian F is block diagonal with identity blocks but for the heading column, and a range's
+Jacobian row has two nonzero 2-vectors. Written as loops over those few nonzeros, a step is a
+few microseconds of arithmetic; as dense NumPy products it was a hundred microseconds of call
+overhead at N = 16. The one product that is large at N = 64 (the covariance update's 3N x 3N
+outer product) goes to BLAS through ``numpy.dot``.
+"""
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def wrap(angle):
+    """An angle wrapped into [-pi, pi), as :func:`coopnav.vehicles.wrap_angle`."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=True)
+def predict(x, P, speed, yaw_rate, dt, odometry_variance, state_noise):
+    """One prediction in place: ``x = f(x, u)`` (eq. 6), ``P = F P F^T + Q``, symmetrized.
+
+    Parameters
+    ----------
+    x, P
+        ``(3N,)`` state and ``(3N, 3N)`` covariance, updated in place.
+    speed, yaw_rate
+        ``(N,)`` odometry of the members.
+    dt
+        Step length, s.
+    odometry_variance
+        ``(N, 2)`` variances of speed and yaw rate: ``Q = G diag(var) G^T`` per UAV.
+    state_noise
+        ``(N, 3, 3)`` per-UAV Q added directly instead, or an empty ``(0, 3, 3)`` array.
+    """
+    n = speed.size
+    m = 3 * n
+    # F_a = I with F_a[0, 2] = -dt v sin(th'), F_a[1, 2] = dt v cos(th'), th' = th + dt w.
+    f0 = np.empty(n)
+    f1 = np.empty(n)
+    q = np.empty((n, 3, 3))
+    for a in range(n):
+        heading = x[3 * a + 2] + dt * yaw_rate[a]
+        c = math.cos(heading)
+        s = math.sin(heading)
+        step_x = dt * speed[a] * c
+        step_y = dt * speed[a] * s
+        f0[a] = -step_y
+        f1[a] = step_x
+        x[3 * a] += step_x
+        x[3 * a + 1] += step_y
+        x[3 * a + 2] = wrap(heading)
+        if state_noise.shape[0]:
+            q[a] = state_noise[a]
+        else:
+            # G_a = [[dt c, -dt step_y], [dt s, dt step_x], [0, dt]].
+            g = np.array([[dt * c, -dt * step_y], [dt * s, dt * step_x], [0.0, dt]])
+            for r in range(3):
+                for t in range(3):
+                    q[a, r, t] = (g[r, 0] * odometry_variance[a, 0] * g[t, 0]
+                                  + g[r, 1] * odometry_variance[a, 1] * g[t, 1])
+    for a in range(n):
+        for col in range(m):
+            heading_row = P[3 * a + 2, col]
+            P[3 * a, col] += f0[a] * heading_row
+            P[3 * a + 1, col] += f1[a] * heading_row
+    for row in range(m):
+        for b in range(n):
+            heading_col = P[row, 3 * b + 2]
+            P[row, 3 * b] += f0[b] * heading_col
+            P[row, 3 * b + 1] += f1[b] * heading_col
+    for a in range(n):
+        for r in range(3):
+            for t in range(3):
+                P[3 * a + r, 3 * a + t] += q[a, r, t]
+    for row in range(m):
+        for col in range(row + 1, m):
+            mean = 0.5 * (P[row, col] + P[col, row])
+            P[row, col] = mean
+            P[col, row] = mean
+
+
+@numba.njit(cache=True)
+def update_ranges(x, P, first, second, z, variance, gate_threshold):
+    """One batch update in place with the ranges ``z`` of pairs ``(first[k], second[k])``
+    (state positions of the UAVs, predicted distance >= the caller's minimum), variances
+    ``variance``; returns the count rejected by the gate (``inf``: none is).
+
+    ``K = P H^T S^-1``; Joseph form multiplied out, ``P + L K^T + K L^T`` with
+    ``L = K S / 2 - P H^T``: as :meth:`coopnav.estimation.ekf.RangingEKF.update_ranges`.
+    """
+    m = x.size
+    count = z.size
+    unit = np.empty((count, 2))
+    innovation = np.empty(count)
+    for k in range(count):
+        i = 3 * first[k]
+        j = 3 * second[k]
+        dx = x[i] - x[j]
+        dy = x[i + 1] - x[j + 1]
+        h = math.hypot(dx, dy)
+        unit[k, 0] = dx / h
+        unit[k, 1] = dy / h
+        innovation[k] = z[k] - h
+    # HP = H P: row k is u . (P[p_i] - P[p_j]) over the two position rows.
+    HP = np.empty((count, m))
+    for k in range(count):
+        i = 3 * first[k]
+        j = 3 * second[k]
+        for col in range(m):
+            HP[k, col] = (unit[k, 0] * (P[i, col] - P[j, col])
+                          + unit[k, 1] * (P[i + 1, col] - P[j + 1, col]))
+    S = np.empty((count, count))
+    for k in range(count):
+        for t in range(count):
+            i = 3 * first[t]
+            j = 3 * second[t]
+            S[k, t] = (unit[t, 0] * (HP[k, i] - HP[k, j])
+                       + unit[t, 1] * (HP[k, i + 1] - HP[k, j + 1]))
+        S[k, k] += variance[k]
+    accepted = np.empty(count, dtype=np.bool_)
+    for k in range(count):
+        accepted[k] = innovation[k] ** 2 <= gate_threshold * S[k, k]
+    rejected = count - int(accepted.sum())
+    if rejected == count:
+        return rejected
+    if rejected:
+        keep = np.flatnonzero(accepted)
+        HP = HP[keep]
+        S = S[keep][:, keep]
+        innovation = innovation[keep]
+    # S is small and bounded below by R: its explicit inverse is well conditioned.
+    K = np.dot(HP.T, np.linalg.inv(S))
+    x += np.dot(K, innovation)
+    for a in range(m // 3):
+        x[3 * a + 2] = wrap(x[3 * a + 2])
+    L = np.dot(K, 0.5 * S) - HP.T
+    X = np.dot(L, np.ascontiguousarray(K.T))
+    for row in range(m):
+        for col in range(m):
+            P[row, col] += X[row, col] + X[col, row]
+    return rejected
