@@ -30,12 +30,15 @@ from collections.abc import Collection, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from coopnav.comms import _bits
 from coopnav.comms._payload import (
+    ENTRY_BYTES,
     ENTRY_DTYPE,
+    MESSAGE_HEADER_BYTES,
+    PACKET_HEADER_BYTES,
     Packet,
     decode_message,
     encode_message,
-    message_bytes,
 )
 from coopnav.comms._schedule import IDLE, Schedule
 from coopnav.errors import CoopnavError
@@ -248,15 +251,15 @@ class CommsNetwork:
         return slot
 
     def _exchange_bits(self, links: NDArray[np.intp]) -> None:
-        sizes = message_bytes(np.bitwise_count(self._held).sum(axis=2))
+        sizes = _bits.message_sizes(self._held, self._steps, MESSAGE_HEADER_BYTES,
+                                    PACKET_HEADER_BYTES, ENTRY_BYTES)
         first, second = links[:, 0], links[:, 1]
         self.last_exchange_bytes = sizes[first] + sizes[second]
         if self.schedule.full_exchange:
             self._held[:] = _flood(self._held, links, self.n)
             return
-        merged = self._held[:, first] | self._held[:, second]
-        self._held[:, first] = merged
-        self._held[:, second] = merged
+        _bits.exchange_pairs(self._held, np.ascontiguousarray(first),
+                             np.ascontiguousarray(second))
 
     def _exchange_payloads(self, links: NDArray[np.intp]) -> None:
         """Send each UAV's store as bytes; receivers learn only what they decode."""
@@ -298,17 +301,14 @@ class CommsNetwork:
         return self._bits(self._expected[uav])
 
     def _complete_and_drop(self) -> None:
-        expected = self._expected[None]
-        complete = ((self._held & expected) == expected).all(axis=2) & (self._steps >= 0)[
-            :, None]
-        newest = np.where(complete, self._steps[:, None], -1).max(axis=0)
-        np.maximum(self.newest_complete, newest, out=self.newest_complete)
-        dropped = (self._steps[:, None] < self.newest_complete[None, :]) & (self._steps >= 0)[
-            :, None]
-        slots, self._dropped_uav = np.nonzero(dropped & self._held.any(axis=2))
-        self._dropped_step = self._steps[slots]
-        self._dropped_held = self._held[slots, self._dropped_uav]
-        self._held[dropped] = 0
+        size = self._held.shape[0] * self.n
+        uav = np.empty(size, dtype=np.intp)
+        step = np.empty(size, dtype=np.int64)
+        held = np.empty((size, self._held.shape[2]), dtype=np.uint64)
+        count = _bits.complete_and_drop(self._held, self._steps, self._expected,
+                                        self.newest_complete, uav, step, held)
+        self._dropped_uav, self._dropped_step = uav[:count], step[:count]
+        self._dropped_held = held[:count]
 
     def _detect_silence(self) -> None:
         """Leave out of each UAV's group the UAVs it has no news of from the last
@@ -317,11 +317,8 @@ class CommsNetwork:
         horizon = self.step_index - (self._timeout or 0)
         if self._timeout is None or horizon <= 0:
             return
-        heard = np.bitwise_or.reduce(self._held[self._steps >= horizon], axis=0)
-        vouched = self.newest_complete >= horizon
-        heard[vouched] |= self._expected[vouched]
-        heard[np.arange(self.n), self._own_word] |= self._own_bit
-        silent = self._expected & ~heard
+        silent = _bits.silent(self._held, self._steps, self._expected, self.newest_complete,
+                              horizon, self._own_word, self._own_bit)
         if not silent.any():
             return
         self._expected &= ~silent

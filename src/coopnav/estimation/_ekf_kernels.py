@@ -85,27 +85,35 @@ def predict(x, P, speed, yaw_rate, dt, odometry_variance, state_noise):
 
 
 @numba.njit(cache=True)
-def update_ranges(x, P, first, second, z, variance, gate_threshold):
+def update_ranges(x, P, first, second, z, variance, min_range, gate_threshold):
     """One batch update in place with the ranges ``z`` of pairs ``(first[k], second[k])``
-    (state positions of the UAVs, predicted distance >= the caller's minimum), variances
-    ``variance``; returns the count rejected by the gate (``inf``: none is).
+    (state positions of the UAVs) of variances ``variance``. Returns the pairs skipped, whose
+    predicted distance is below ``min_range``, and the ranges the gate rejected (a
+    normalized innovation squared above ``gate_threshold``; ``inf``: none is).
 
     ``K = P H^T S^-1``; Joseph form multiplied out, ``P + L K^T + K L^T`` with
     ``L = K S / 2 - P H^T``: as :meth:`coopnav.estimation.ekf.RangingEKF.update_ranges`.
     """
     m = x.size
+    distance = np.empty(z.size)
+    for k in range(z.size):
+        distance[k] = math.hypot(x[3 * first[k]] - x[3 * second[k]],
+                                 x[3 * first[k] + 1] - x[3 * second[k] + 1])
+    defined = np.flatnonzero(distance >= min_range)
+    skipped = z.size - defined.size
+    if defined.size == 0:
+        return skipped, 0
+    first, second = first[defined], second[defined]
+    z, variance, distance = z[defined], variance[defined], distance[defined]
     count = z.size
     unit = np.empty((count, 2))
     innovation = np.empty(count)
     for k in range(count):
         i = 3 * first[k]
         j = 3 * second[k]
-        dx = x[i] - x[j]
-        dy = x[i + 1] - x[j + 1]
-        h = math.hypot(dx, dy)
-        unit[k, 0] = dx / h
-        unit[k, 1] = dy / h
-        innovation[k] = z[k] - h
+        unit[k, 0] = (x[i] - x[j]) / distance[k]
+        unit[k, 1] = (x[i + 1] - x[j + 1]) / distance[k]
+        innovation[k] = z[k] - distance[k]
     # HP = H P: row k is u . (P[p_i] - P[p_j]) over the two position rows.
     HP = np.empty((count, m))
     for k in range(count):
@@ -127,7 +135,7 @@ def update_ranges(x, P, first, second, z, variance, gate_threshold):
         accepted[k] = innovation[k] ** 2 <= gate_threshold * S[k, k]
     rejected = count - int(accepted.sum())
     if rejected == count:
-        return rejected
+        return skipped, rejected
     if rejected:
         keep = np.flatnonzero(accepted)
         HP = HP[keep]
@@ -143,4 +151,4 @@ def update_ranges(x, P, first, second, z, variance, gate_threshold):
     for row in range(m):
         for col in range(m):
             P[row, col] += X[row, col] + X[col, row]
-    return rejected
+    return skipped, rejected

@@ -8,6 +8,9 @@ filters fall further behind than it holds.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -40,13 +43,16 @@ class OdometryLog:
             raise KeyError(f"odometry of radio step {step} is no longer kept")
         return self._ring[step % self._ring.shape[0]]
 
-    def since(self, first: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        """``(2, S * E, N)`` the samples of radio steps ``first .. newest`` in time order
-        (those still kept), and ``(S * E,)`` the radio step of each."""
-        steps = np.arange(max(first, self.oldest), self.newest + 1)
-        chosen = self._ring[steps % self._ring.shape[0]]
-        samples = chosen.transpose(1, 0, 2, 3).reshape(2, -1, chosen.shape[-1])
-        return samples, np.repeat(steps, chosen.shape[2])
+    def reckon(self, poses: NDArray[np.float64], after_step: NDArray[np.int64],
+               dt_s: float) -> NDArray[np.float64]:
+        """``(N, 3)`` poses carried by each UAV's own odometry (the paper's motion model,
+        eq. 6) from the end of radio step ``after_step[i]`` to the newest kept; a UAV with
+        ``after_step`` below the oldest kept step starts from the oldest."""
+        out = np.array(poses, dtype=np.float64)
+        if self.newest >= 0:
+            _reckon(self._ring, self.oldest, self.newest, np.asarray(after_step, np.int64),
+                    float(dt_s), out)
+        return out
 
     def forget_through(self, step: int) -> None:
         """Drop the steps up to ``step``: no filter needs them again."""
@@ -57,3 +63,23 @@ class OdometryLog:
         self._ring = np.zeros((2 * old.shape[0], *old.shape[1:]))
         for step in range(self.oldest, self.newest + 1):
             self._ring[step % self._ring.shape[0]] = old[step % old.shape[0]]
+
+
+@numba.njit(cache=True)
+def _reckon(ring, oldest, newest, after_step, dt, poses):
+    """:meth:`OdometryLog.reckon` in place on ``poses``, sample by sample."""
+    n_samples = ring.shape[2]
+    for uav in range(poses.shape[0]):
+        x = poses[uav, 0]
+        y = poses[uav, 1]
+        heading = poses[uav, 2]
+        for step in range(max(oldest, after_step[uav] + 1), newest + 1):
+            slot = step % ring.shape[0]
+            for k in range(n_samples):
+                heading = heading + dt * ring[slot, 1, k, uav]
+                travel = dt * ring[slot, 0, k, uav]
+                x = x + travel * math.cos(heading)
+                y = y + travel * math.sin(heading)
+        poses[uav, 0] = x
+        poses[uav, 1] = y
+        poses[uav, 2] = heading

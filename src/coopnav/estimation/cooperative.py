@@ -226,22 +226,7 @@ class CooperativeEstimator:
         detached = self._down | np.isnan(self.filter_poses[:, 0])
         self.filter_poses[detached] = np.nan
         self.filter_steps[detached] = -1
-        first = int(self.filter_steps[~detached].min()) + 1
-        if first <= self._odometry.newest:
-            # Each UAV's odometry samples after its filter step (zero before), integrated
-            # with the motion model (eq. 6) as running sums over the samples.
-            (speed, yaw_rate), steps = self._odometry.since(first)
-            if self.per_vehicle:
-                after = steps[:, None] > self.filter_steps[None, :]
-                speed, yaw_rate = speed * after, yaw_rate * after
-            dt = self._odometry_dt
-            heading = self.filter_poses[:, 2] + np.cumsum(dt * yaw_rate, axis=0)
-            now = self.filter_poses.copy()
-            now[:, 0] += (dt * speed * np.cos(heading)).sum(axis=0)
-            now[:, 1] += (dt * speed * np.sin(heading)).sum(axis=0)
-            now[:, 2] = heading[-1]
-        else:
-            now = self.filter_poses.copy()
+        now = self._odometry.reckon(self.filter_poses, self.filter_steps, self._odometry_dt)
         now[detached] = self._now[detached]
         self._now = now
 

@@ -240,18 +240,14 @@ class RangingEKF:
             kept = (pairs >= 0).all(axis=1)
             self.skipped_pairs += int(np.count_nonzero(~kept))
             pairs, z, sigma = pairs[kept], z[kept], sigma[kept]
-        positions = self.x.reshape(-1, 3)[:, :2]
-        delta = positions[pairs[:, 0]] - positions[pairs[:, 1]]
-        h = np.hypot(delta[:, 0], delta[:, 1])
-        defined = h >= MIN_PREDICTED_RANGE_M
-        self.skipped_pairs += int(np.count_nonzero(~defined))
-        pairs, z, R = pairs[defined], z[defined], sigma[defined] ** 2
         if z.size == 0:
             return
         self._own_arrays()
-        self.rejected_ranges += _ekf_kernels.update_ranges(
+        skipped, rejected = _ekf_kernels.update_ranges(
             self.x, self.P, np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1]),
-            np.ascontiguousarray(z), np.ascontiguousarray(R), self._gate_threshold)
+            z, np.ascontiguousarray(sigma**2), MIN_PREDICTED_RANGE_M, self._gate_threshold)
+        self.skipped_pairs += skipped
+        self.rejected_ranges += rejected
 
     def _own_arrays(self) -> None:
         """Make ``x`` and ``P`` C-contiguous float64 arrays the kernels may write to (they
