@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from coopnav.comms import CommsNetwork
 from coopnav.config import Config
+from coopnav.estimation._filter_inputs import filter_inputs
 from coopnav.estimation._odometry_log import OdometryLog
 from coopnav.estimation.base import Exchange
 from coopnav.estimation.dead_reckoning import motion_model
@@ -179,26 +180,18 @@ class CooperativeEstimator:
         ``latest`` the newest complete packet, whose odometry stands in for entries never
         received (0.2 s apart)."""
         ekf, pf = self._ekf[uav], self._pf[uav]
-        entries = np.zeros(self.n, dtype=latest.dtype)
-        entries["uav"] = np.arange(self.n)
-        entries["speed_mps"] = entries["yaw_rate_rps"] = np.nan
-        entries[latest["uav"].astype(np.int64)] = latest
-        entries["range_m"] = np.nan
-        entries["partner"] = -1
-        entries["magnetic_nt"] = np.nan
-        if held is not None and held.size:
-            entries[held["uav"].astype(np.int64)] = held
-        ekf.predict(entries["speed_mps"].astype(np.float64),
-                    entries["yaw_rate_rps"].astype(np.float64), self._radio_dt,
-                    self._state_noise)
+        if held is None:
+            held = latest[:0]
+        group_speed, group_yaw_rate, readings, pairs, ranges, sigma = filter_inputs(
+            self.n, latest["uav"], latest["speed_mps"], latest["yaw_rate_rps"], held["uav"],
+            held["partner"], held["speed_mps"], held["yaw_rate_rps"], held["range_m"],
+            held["magnetic_nt"], self._range_sigma)
+        ekf.predict(group_speed, group_yaw_rate, self._radio_dt, self._state_noise)
         speed, yaw_rate = self._odometry.at(step)
         pf.predict(speed[:, uav], yaw_rate[:, uav], self._odometry_dt,
                    self._sensors.sigma_v_mps[uav], self._sensors.sigma_yaw_rate_rps[uav])
-        pairs, ranges = _ranged_pairs(entries)
         if pairs.size:
-            sigma = np.maximum(self._range_sigma[pairs[:, 0]], self._range_sigma[pairs[:, 1]])
             ekf.update_ranges(pairs, ranges, sigma)
-        readings = entries["magnetic_nt"].astype(np.float64)
         if np.isfinite(readings).any():
             pf.update(ekf.relative_positions(uav), readings, self._sensors.sigma_mag_nt,
                       (step + 1) * self._radio_dt)
@@ -229,17 +222,3 @@ class CooperativeEstimator:
         now = self._odometry.reckon(self.filter_poses, self.filter_steps, self._odometry_dt)
         now[detached] = self._now[detached]
         self._now = now
-
-
-def _ranged_pairs(entries: NDArray[np.void]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """The step's ranged pairs ``(P, 2)`` (i < j, in order) and ranges, from whichever of
-    the two partners' entries is present (both hold the same range)."""
-    n = entries.size
-    partner = entries["partner"].astype(np.int64)
-    present = (partner >= 0) & np.isfinite(entries["range_m"])
-    uav = np.flatnonzero(present)
-    ranges = np.full((n, n), np.nan)
-    ranges[np.minimum(uav, partner[present]), np.maximum(uav, partner[present])] = (
-        entries["range_m"][present])
-    first, second = np.nonzero(np.isfinite(ranges))
-    return np.column_stack([first, second]), ranges[first, second]

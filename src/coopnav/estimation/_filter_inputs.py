@@ -1,0 +1,60 @@
+"""One packet's entries as the filters' inputs (compiled: it runs for every packet filtered)."""
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def filter_inputs(n, latest_uav, latest_speed, latest_yaw_rate, uav, partner, speed, yaw_rate,
+                  range_m, magnetic_nt, range_sigma):
+    """The inputs of one filter step from the entries held of a packet (fields ``uav`` ..
+    ``magnetic_nt``, possibly none) and the newest complete packet's odometry (``latest_*``),
+    which stands in for the entries never received.
+
+    Returns
+    -------
+    group_speed, group_yaw_rate
+        ``(n,)`` odometry of every UAV: its entry's, else the newest complete packet's, else
+        NaN.
+    readings
+        ``(n,)`` magnetic readings, NaN where no entry is held.
+    pairs, ranges, sigma
+        ``(P, 2)`` the ranged pairs (i < j, in order) from whichever of the two partners'
+        entries is held (both hold the same range), their ranges, and the larger of the two
+        partners' ``range_sigma``.
+    """
+    group_speed = np.full(n, np.nan)
+    group_yaw_rate = np.full(n, np.nan)
+    readings = np.full(n, np.nan)
+    for k in range(latest_uav.size):
+        group_speed[latest_uav[k]] = latest_speed[k]
+        group_yaw_rate[latest_uav[k]] = latest_yaw_rate[k]
+    ranged = np.full((n, n), np.nan)
+    for k in range(uav.size):
+        i = uav[k]
+        group_speed[i] = speed[k]
+        group_yaw_rate[i] = yaw_rate[k]
+        readings[i] = magnetic_nt[k]
+        j = partner[k]
+        if j >= 0 and math.isfinite(range_m[k]):
+            ranged[min(i, j), max(i, j)] = range_m[k]
+    count = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if math.isfinite(ranged[i, j]):
+                count += 1
+    pairs = np.empty((count, 2), dtype=np.int64)
+    ranges = np.empty(count)
+    sigma = np.empty(count)
+    count = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if math.isfinite(ranged[i, j]):
+                pairs[count, 0] = i
+                pairs[count, 1] = j
+                ranges[count] = ranged[i, j]
+                sigma[count] = max(range_sigma[i], range_sigma[j])
+                count += 1
+    return group_speed, group_yaw_rate, readings, pairs, ranges, sigma
