@@ -141,6 +141,8 @@ def test_propagate_matches_reference(with_gamma):
     rng = np.random.default_rng(8)
     state = [rng.normal(1e4, 300, M), rng.normal(5e3, 300, M), rng.normal(0, 0.1, M),
              rng.normal(0, 0.01, M)]
+    # Unwrapped headings, one beyond the polynomial sine's range.
+    state[2][:3] = [1e3, -2.5e5, 3 * kernels.SINCOS_LIMIT]
     speed, yaw_rate = _odometry(rng, 2)
     noise = np.empty((5, M))
     kernels.standard_normals(KEY, noise)
@@ -157,6 +159,26 @@ def test_propagate_matches_reference(with_gamma):
     angles = np.vstack([got[2], got[2], got[3], got[3]])
     np.testing.assert_allclose(trig[::2], np.cos(angles[::2]), rtol=0, atol=1e-15)
     np.testing.assert_allclose(trig[1::2], np.sin(angles[1::2]), rtol=0, atol=1e-15)
+
+
+def test_sin_cos_is_within_an_ulp_of_numpy():
+    rng = np.random.default_rng(5)
+    limit = kernels.SINCOS_LIMIT
+    angle = np.concatenate([
+        rng.uniform(-4, 4, 100_000), rng.uniform(-1e4, 1e4, 100_000),
+        rng.uniform(-limit, limit, 100_000), np.arange(-1000, 1000) * (np.pi / 4),
+        [0.0, -0.0, 1e-300, 5e-324, -1e-9, limit, -limit, np.nextafter(limit, np.inf), 1e20],
+    ])
+    sin_a, cos_a = np.empty_like(angle), np.empty_like(angle)
+    kernels.block_sin_cos(angle, sin_a, cos_a)
+    np.testing.assert_allclose(sin_a, np.sin(angle), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(cos_a, np.cos(angle), rtol=0, atol=1e-15)
+    # Below about 1e-8 rad the sine is the angle itself, exactly.
+    tiny = np.abs(angle) < 1e-8
+    np.testing.assert_array_equal(sin_a[tiny], angle[tiny])
+    for special in (np.nan, np.inf, -np.inf):
+        kernels.block_sin_cos(np.array([special]), sin_a[:1], cos_a[:1])
+        assert np.isnan(sin_a[0]) and np.isnan(cos_a[0])
 
 
 @pytest.mark.parametrize("rows", [1, 5])

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from coopnav.config import FilterConfig
+from coopnav.estimation import reference
 from coopnav.estimation.dead_reckoning import motion_model
 from coopnav.estimation.particle import (
     RESPREAD_MAX_M,
@@ -16,7 +17,11 @@ from coopnav.estimation.particle import (
     MagneticParticleFilter,
     ParticleFilterSettings,
 )
-from coopnav.estimation.resampling import RESAMPLERS
+from coopnav.estimation.resampling import (
+    RESAMPLERS,
+    effective_sample_size,
+    normalize_log_weights,
+)
 from coopnav.maps import synthetic_map
 
 #: The paper's odometry and magnetometer noise (SPEC section 1).
@@ -233,6 +238,35 @@ def test_jitter_spreads_copies_after_resampling(field_map):
         assert pf.ess == pf.settings.n_particles
     assert np.unique(plain.particles[:, 0]).size < 500
     assert np.unique(jittered.particles[:, 0]).size == 500
+
+
+def test_weights_and_estimate_against_numpy(field_map):
+    # Three updates without resampling: the weights are the normalized product of the
+    # likelihoods, by the NumPy twins.
+    pf = _filter(field_map, sigma_xy_m=30.0, resample_threshold=0.01)
+    grid = field_map.kernel_grid()
+    rel = np.array([[0.0, 0.0], [20.0, 1000.0], [-30.0, 2000.0]])
+    sigma = pf.settings.likelihood_sigma_scale * SIGMA_MAG_NT
+    log_w = np.zeros(500)
+    for k in range(3):
+        pf.predict([SPEED_MPS] * 2, [0.0, 0.0], DT_ODOMETRY_S, SIGMA_V_MPS,
+                   SIGMA_YAW_RATE_RPS)
+        x, y, _, gamma = pf.particles.T
+        readings = field_map.interpolate(5100.0 + 20.0 * k + rel[:, 0], 5000.0 + rel[:, 1])
+        pf.update(rel, readings, SIGMA_MAG_NT, k * 0.2)
+        log_w += reference.log_likelihood(x, y, np.cos(gamma), np.sin(gamma), rel, readings,
+                                          np.full(3, 0.5 / sigma**2), grid.values, grid.x0_m,
+                                          grid.y0_m, grid.inv_dx, grid.inv_dy)
+        weights, _ = normalize_log_weights(log_w)
+        np.testing.assert_allclose(pf.weights, weights, rtol=1e-6)
+        assert pf.ess == pytest.approx(effective_sample_size(weights), rel=1e-6)
+    assert pf.ess < 0.9 * 500 and pf.events == []
+    particles = pf.particles
+    mean = np.average(particles, axis=0, weights=pf.weights)
+    for angle in (2, 3):
+        mean[angle] = np.arctan2(np.average(np.sin(particles[:, angle]), weights=pf.weights),
+                                 np.average(np.cos(particles[:, angle]), weights=pf.weights))
+    np.testing.assert_allclose(pf.estimate(), mean, rtol=1e-12, atol=1e-12)
 
 
 def test_no_usable_reading_changes_nothing(field_map):

@@ -14,6 +14,13 @@ ziggurat (2000, "The ziggurat method for generating random variables", J. Stat. 
 and the numbers do not depend on which thread computes which particle.
 :mod:`coopnav.estimation.reference` holds the same steps, and the same stream, in plain
 Python and NumPy.
+
+The propagation works on blocks of particles in loops the compiler vectorizes: the
+ziggurat's first try, which 97.2 % of draws accept (the mean of ``x_{i+1} / x_i``), for a
+whole block, then the full draw for the rest; and sine and cosine by Cody and Waite's
+reduction and Cephes' polynomials (Moshier, 1989, "Methods and programs for mathematical
+functions", the library's ``sin.c``), within an ulp of the C library's (a call of which a
+loop cannot vectorize).
 """
 
 import math
@@ -27,7 +34,7 @@ MIX_1 = np.uint64(0xBF58476D1CE4E5B9)
 MIX_2 = np.uint64(0x94D049BB133111EB)
 #: 2**-53: a 53-bit integer times this is a double in [0, 1).
 UNIT_53 = 2.0**-53
-#: Counters reserved for each normal draw: a draw uses one uniform 98.8 % of the time, and
+#: Counters reserved for each normal draw: a draw uses one uniform 97.2 % of the time, and
 #: running out (some 30 rejections in a row) has a probability below 1e-50.
 DRAW_STRIDE = 64
 #: Particles per block of the weight loop: the UAV loop runs over a block's particles, which
@@ -50,6 +57,23 @@ def ziggurat_tables(layers: int = 128, r: float = 3.442619855899,
 
 ZIGGURAT_X, ZIGGURAT_F = ziggurat_tables()
 ZIGGURAT_R = float(ZIGGURAT_X[1])
+
+#: pi / 2 in three parts (Cephes' ``DP1`` to ``DP3`` of pi / 4, doubled), the first two of 23
+#: and 21 bits: ``n`` times them is exact for ``|n| < 2**30``.
+PIO2_HIGH = 1.570796251296997070312
+PIO2_MID = 7.549789415861596353360e-8
+PIO2_LOW = 5.390302858158119052903e-15
+#: Cephes' polynomials of ``sin(r) = r + r z S(z)`` and ``cos(r) = 1 - z / 2 + z^2 C(z)``,
+#: ``z = r^2``, on ``|r| <= pi / 4``, highest power first.
+SIN_COEFFS = (1.58962301576546568060e-10, -2.50507477628578072866e-8,
+              2.75573136213857245213e-6, -1.98412698295895385996e-4,
+              8.33333333332211858878e-3, -1.66666666666666307295e-1)
+COS_COEFFS = (-1.13585365213876817300e-11, 2.08757008419747316778e-9,
+              -2.75573141792967388112e-7, 2.48015872888517045348e-5,
+              -1.38888888888730564116e-3, 4.16666666666665929218e-2)
+#: Angles beyond this (rad) get ``math.sin`` and ``math.cos``: the reduction keeps its
+#: accuracy up to about 2**30 (Cephes' ``lossth``).
+SINCOS_LIMIT = 2.0**29
 
 
 @numba.njit(inline="always", cache=True)
@@ -106,6 +130,55 @@ def normal_draw(key, draw):
         if y < math.exp(-0.5 * z * z):
             break
     return -z if negative else z
+
+
+@numba.njit(inline="always", cache=True)
+def block_normals(key, first, rows, row, out):
+    """Fill ``out`` ``(B,)`` with draw ``(first + q) rows + row`` of the stream ``key``, for
+    ``q < B``: :func:`normal_draw`'s numbers, its first try vectorized."""
+    for q in range(out.size):
+        base = np.uint64((first + q) * rows + row) * np.uint64(DRAW_STRIDE)
+        bits = _bits(key, base, 0)
+        layer = bits & np.uint64(127)
+        z = float(bits >> np.uint64(11)) * UNIT_53 * ZIGGURAT_X[layer]
+        accepted = z < ZIGGURAT_X[layer + np.uint64(1)]
+        z = -z if (bits >> np.uint64(7)) & np.uint64(1) == np.uint64(1) else z
+        # NaN marks a rejected first try, for the loop below.
+        out[q] = z if accepted else math.nan
+    for q in range(out.size):
+        if math.isnan(out[q]):
+            out[q] = normal_draw(key, (first + q) * rows + row)
+
+
+@numba.njit(inline="always", cache=True)
+def _sin_cos(angle):
+    n = math.floor(angle * (2.0 / math.pi) + 0.5)
+    r = ((angle - n * PIO2_HIGH) - n * PIO2_MID) - n * PIO2_LOW
+    z = r * r
+    s0, s1, s2, s3, s4, s5 = SIN_COEFFS
+    c0, c1, c2, c3, c4, c5 = COS_COEFFS
+    sin_r = r + r * z * (((((s0 * z + s1) * z + s2) * z + s3) * z + s4) * z + s5)
+    cos_r = 1.0 - 0.5 * z + z * z * (((((c0 * z + c1) * z + c2) * z + c3) * z + c4) * z + c5)
+    # The quadrant n mod 4 (two's complement for n < 0): swap and negate.
+    quadrant = np.int64(n) & 3
+    odd = (quadrant & 1) == 1
+    sin_a = cos_r if odd else sin_r
+    cos_a = sin_r if odd else cos_r
+    sin_a = -sin_a if (quadrant & 2) == 2 else sin_a
+    cos_a = -cos_a if ((quadrant + 1) & 2) == 2 else cos_a
+    return sin_a, cos_a
+
+
+@numba.njit(inline="always", cache=True)
+def block_sin_cos(angle, sin_out, cos_out):
+    """Sine and cosine of ``angle`` ``(B,)`` into ``sin_out`` and ``cos_out``, within about an
+    ulp (absolute error below 1e-15), vectorized for ``|angle| <=`` :data:`SINCOS_LIMIT`."""
+    for q in range(angle.size):
+        sin_out[q], cos_out[q] = _sin_cos(angle[q])
+    for q in range(angle.size):
+        if abs(angle[q]) > SINCOS_LIMIT:
+            sin_out[q] = math.sin(angle[q])
+            cos_out[q] = math.cos(angle[q])
 
 
 @numba.njit(parallel=True, cache=True)
@@ -326,29 +399,42 @@ def propagate(px, py, ph, pg, trig, speed, yaw_rate, dt, key, sigma_v, sigma_w, 
     step_gamma
         Whether to step gamma (False for a filter without it).
     """
+    m = px.size
     n_samples = speed.size
     rows = 2 * n_samples + 1
-    for p in numba.prange(px.size):
-        x = px[p]
-        y = py[p]
-        heading = ph[p]
-        first = p * rows
-        cos_h = trig[0, p]
-        sin_h = trig[1, p]
+    for b in numba.prange((m + BLOCK - 1) // BLOCK):
+        start = b * BLOCK
+        size = min(BLOCK, m - start)
+        # Block-local arrays, as in log_likelihood: loops over them vectorize.
+        x = px[start:start + size].copy()
+        y = py[start:start + size].copy()
+        angle = ph[start:start + size].copy()
+        sin_a = np.empty(size)
+        cos_a = np.empty(size)
+        noise_v = np.empty(size)
+        noise_w = np.empty(size)
         for k in range(n_samples):
-            v = speed[k] + sigma_v * normal_draw(key, first + 2 * k)
-            heading += dt * (yaw_rate[k] + sigma_w * normal_draw(key, first + 2 * k + 1))
-            cos_h = math.cos(heading)
-            sin_h = math.sin(heading)
-            x += dt * v * cos_h
-            y += dt * v * sin_h
-        px[p] = x
-        py[p] = y
-        ph[p] = heading
-        trig[0, p] = cos_h
-        trig[1, p] = sin_h
+            block_normals(key, start, rows, 2 * k, noise_v)
+            block_normals(key, start, rows, 2 * k + 1, noise_w)
+            for q in range(size):
+                angle[q] += dt * (yaw_rate[k] + sigma_w * noise_w[q])
+            block_sin_cos(angle, sin_a, cos_a)
+            for q in range(size):
+                step = dt * (speed[k] + sigma_v * noise_v[q])
+                x[q] += step * cos_a[q]
+                y[q] += step * sin_a[q]
+        px[start:start + size] = x
+        py[start:start + size] = y
+        ph[start:start + size] = angle
+        if n_samples > 0:
+            trig[0, start:start + size] = cos_a
+            trig[1, start:start + size] = sin_a
         if step_gamma:
-            gamma = pg[p] + sigma_gamma * normal_draw(key, first + 2 * n_samples)
-            pg[p] = gamma
-            trig[2, p] = math.cos(gamma)
-            trig[3, p] = math.sin(gamma)
+            block_normals(key, start, rows, 2 * n_samples, noise_v)
+            for q in range(size):
+                angle[q] = pg[start + q] + sigma_gamma * noise_v[q]
+            block_sin_cos(angle, sin_a, cos_a)
+            pg[start:start + size] = angle
+            trig[2, start:start + size] = cos_a
+            trig[3, start:start + size] = sin_a
+

@@ -23,11 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopnav.estimation import kernels
-from coopnav.estimation.resampling import (
-    RESAMPLERS,
-    effective_sample_size,
-    normalize_log_weights,
-)
+from coopnav.estimation.resampling import RESAMPLERS, normalize_log_weights_in_place
 
 if TYPE_CHECKING:
     from coopnav.config import FilterConfig
@@ -273,16 +269,18 @@ class MagneticParticleFilter:
         else:
             kernels.log_likelihood(x, y, cos_gamma, sin_gamma, np.ascontiguousarray(rel[used]),
                                    readings[used], 0.5 / likelihood_sigma**2, *grid_args)
-        log_w = self._log_w + self._log_likelihood
-        weights, log_normalizer = normalize_log_weights(log_w)
+        # The likelihood's buffer takes the new log-weights; the old ones and the old weights
+        # stay for a re-spread, which resamples by them.
+        log_w = np.add(self._log_w, self._log_likelihood, out=self._log_likelihood)
+        weights = np.empty_like(log_w)
+        log_normalizer, ess = normalize_log_weights_in_place(log_w, weights)
         if not math.isfinite(log_normalizer):
             self._respread(time_s, "no-likelihood")
             return
-        ess = effective_sample_size(weights)
         if ess < self._collapse_ess:
             self._respread(time_s, "collapse")
             return
-        self._log_w = log_w - log_normalizer
+        self._log_w, self._log_likelihood = log_w, self._log_w
         self._weights = weights
         self._ess = ess
         if ess < self.settings.resample_threshold * self.settings.n_particles:
@@ -297,8 +295,9 @@ class MagneticParticleFilter:
 
         Angles are circular means, in (-pi, pi].
         """
-        mean = self._state[: self.n_states] @ self._weights
-        cos_h, sin_h, cos_g, sin_g = self._state[_TRIG] @ self._weights
+        means = self._state @ self._weights
+        cos_h, sin_h, cos_g, sin_g = means[_TRIG]
+        mean = means[: self.n_states]
         mean[2] = math.atan2(sin_h, cos_h)
         if self.n_states > 3:
             mean[3] = math.atan2(sin_g, cos_g)
