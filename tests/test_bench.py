@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numba
+import numpy as np
 import pytest
 
 from cli_helpers import assert_user_error, run
@@ -28,7 +29,9 @@ from coopnav.bench import (
     parse_parts,
     peak_rss_mb,
 )
+from coopnav.bench._gather import gather_sum, node_indices
 from coopnav.bench._machine import cpu_model
+from coopnav.bench._scene import PAPER
 from coopnav.errors import CoopnavError
 
 #: The figures issue 7 names, plus the extra ones of the brief.
@@ -40,7 +43,9 @@ FIGURES = (
     "trial_tracked_real_time_factor", "trial_per_vehicle_real_time_factor",
     "trial_n64_tracked_real_time_factor", "mc_trials_per_s_1", "mc_trials_per_s_2",
     "peak_rss_children_mb", "startup_s", "interp_points_per_s", "scipy_points_per_s",
-    "interp_speedup",
+    "interp_speedup", "gather_terms_per_s", "kernel_gather_share", "floor_propagate_ms",
+    "floor_weigh_ms", "floor_weigh_n64_ms", "floor_trial_tracked_s", "floor_trial_per_vehicle_s",
+    "floor_trial_n64_tracked_s", "trial_loop_s",
 )
 MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "numba_threads",
            "numba_version", "numpy_version", "python_version", "omp_wait_policy")
@@ -86,6 +91,36 @@ def test_quick_run_records_its_settings_and_is_not_judged(quick_run):
     assert data["kernel_settings"]["particles"] == QUICK.kernel_particles
     assert data["mc_settings"]["trials"] == QUICK.mc_trials
     assert data["targets"] == {"judged": False, "note": NOT_JUDGED, "figures": {}}
+
+
+def test_quick_floor_is_the_kernels_times_the_filter_steps(quick_run):
+    data, _ = quick_run
+    steps = data["floor_settings"]["filter_steps"]
+    assert steps == round(QUICK.trial_duration_s * PAPER.sensors.range_rate_hz)
+    assert data["floor_settings"]["particles"] == QUICK.trial_particles
+    step_ms = data["floor_propagate_ms"] + data["floor_weigh_ms"]
+    assert data["floor_trial_tracked_s"] == pytest.approx(steps * step_ms / 1e3, rel=1e-12)
+    assert data["floor_trial_per_vehicle_s"] == pytest.approx(16 * data["floor_trial_tracked_s"])
+    # Four times the readings to weigh by at N = 64.
+    assert data["floor_weigh_n64_ms"] > data["floor_weigh_ms"]
+
+
+def test_gather_sums_the_four_nodes_about_each_predicted_position():
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(40, 50))
+    x0, y0, dx, dy = -100.0, 200.0, 10.0, 20.0
+    px = rng.uniform(x0 + dx, x0 + 30 * dx, 300)
+    py = rng.uniform(y0, y0 + 20 * dy, 300)
+    rel_xy = np.array([[0.0, 0.0], [15.0, 100.0], [-5.0, 300.0]])
+    nodes = node_indices(px, py, rel_xy, x0, y0, 1 / dx, 1 / dy, values.shape[1])
+    out = np.empty(px.size)
+    gather_sum(values.ravel(), nodes, values.shape[1], out)
+    expected = np.zeros(px.size)
+    for rx, ry in rel_xy:
+        i = np.floor((px + rx - x0) * (1 / dx)).astype(int)
+        k = np.floor((py + ry - y0) * (1 / dy)).astype(int)
+        expected += values[k, i] + values[k, i + 1] + values[k + 1, i] + values[k + 1, i + 1]
+    np.testing.assert_allclose(out, expected, rtol=1e-12)
 
 
 def test_out_holds_the_printed_json(quick_run):

@@ -8,6 +8,7 @@ JSON holds them) and the settings they were measured with.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -15,6 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from coopnav.bench._flights import SCALE_UAVS, TRIAL_UAVS
+from coopnav.bench._gather import gather_sum, node_indices
 from coopnav.bench._scene import (
     CLOUD_SIGMA_XY_M,
     PAPER,
@@ -50,7 +53,9 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
     ``M`` particles about UAV 0 of a group of ``N`` on the default map, readings of the true
     positions with the paper's noise. Figures: likelihood terms (particle-UAV pairs) per
     second of the kernel (all threads, one thread, float32 grid) and of the reference, the
-    speed-up, and the largest difference of the two results.
+    speed-up, and the largest difference of the two results; and the rate of the kernel's map
+    reads alone (:mod:`coopnav.bench._gather`, the same nodes) and the kernel's rate as a
+    share of it.
     """
     m, n = settings.kernel_particles, settings.kernel_uavs
     scene = GroupScene.on_default_map(n)
@@ -83,6 +88,10 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
     numpy_s = best_of(lambda: numpy_reference(grid64), repeats)
     log(f"  kernel {m * n / kernel_s:.3g} updates/s, NumPy {m * n / numpy_s:.3g}")
     one_thread_s = best_of_one_thread(compiled(grid64), repeats)
+    nodes = node_indices(px, py, rel_xy, grid64.x0_m, grid64.y0_m, grid64.inv_dx, grid64.inv_dy,
+                         grid64.values.shape[1])
+    flat = grid64.values.ravel()
+    gather_s = best_of(lambda: gather_sum(flat, nodes, grid64.values.shape[1], out), repeats)
     float32_s = best_of(compiled(grid32), repeats)
     float32_difference = _max_abs_difference(out, expected)  # out: the float32 grid's now
     return {
@@ -91,6 +100,8 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
         "kernel_speedup": numpy_s / kernel_s,
         "kernel_max_abs_difference": difference,
         "kernel_1thread_updates_per_s": m * n / one_thread_s,
+        "gather_terms_per_s": m * n / gather_s,
+        "kernel_gather_share": gather_s / kernel_s,
         "kernel_float32_updates_per_s": m * n / float32_s,
         "kernel_float32_max_abs_difference": float32_difference,
         "kernel_settings": {"particles": m, "uavs": n, "repeats": repeats,
@@ -209,6 +220,62 @@ def ekf_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
         "ekf_step_ms": 1e3 * step_s,
         "ekf_settings": {"uavs": n, "pairs": len(matchings[0]), "steps": settings.ekf_steps},
     }
+
+
+def kernel_floor(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """The kernels' time in a trial of the trial measurements' size: what no trial can beat,
+    whatever the rest of its loop costs.
+
+    One filter step's kernels on the trial's particles about UAV 0: the propagation through
+    the radio step's odometry samples and the weighing by the readings of N = 16 and of
+    N = 64 UAVs, each the best of ``kernel_repeats``. Figures: each in ms, and their sum
+    times the flight's radio steps (and times 16 filters for per-vehicle), in s.
+    """
+    m, repeats = settings.trial_particles, settings.kernel_repeats
+    rng = np.random.default_rng(SEED)
+    dt, samples = odometry_samples()
+    speed = np.full(samples, PAPER.trajectory.speed_mean_mps)
+    yaw_rate = np.zeros(samples)
+    sigma_v, sigma_yaw_rate = odometry_sigmas()
+    scene = GroupScene.on_default_map(TRIAL_UAVS)
+    px, py, pgamma = scene.cloud(rng, m)
+    heading = np.zeros(m)
+    trig = np.vstack([np.ones(m), np.zeros(m), np.cos(pgamma), np.sin(pgamma)])
+    key = np.uint64(SEED)
+    propagate_s = best_of(lambda: kernels.propagate(
+        px.copy(), py.copy(), heading.copy(), pgamma.copy(), trig.copy(), speed, yaw_rate, dt,
+        key, sigma_v, sigma_yaw_rate, math.radians(PAPER.filter.gamma_sigma_deg), True), repeats)
+    weigh_s = {n: _weigh_time(n, m, rng, repeats) for n in (TRIAL_UAVS, SCALE_UAVS)}
+    steps = round(settings.trial_duration_s / radio_step_s())
+    tracked_s = steps * (propagate_s + weigh_s[TRIAL_UAVS])
+    log(f"  kernels per filter step: propagate {1e3 * propagate_s:.3g} ms, weigh "
+        f"{1e3 * weigh_s[TRIAL_UAVS]:.3g} ms (N = {SCALE_UAVS}: {1e3 * weigh_s[SCALE_UAVS]:.3g})")
+    return {
+        "floor_propagate_ms": 1e3 * propagate_s,
+        "floor_weigh_ms": 1e3 * weigh_s[TRIAL_UAVS],
+        "floor_weigh_n64_ms": 1e3 * weigh_s[SCALE_UAVS],
+        "floor_trial_tracked_s": tracked_s,
+        "floor_trial_per_vehicle_s": TRIAL_UAVS * tracked_s,
+        "floor_trial_n64_tracked_s": steps * (propagate_s + weigh_s[SCALE_UAVS]),
+        "floor_settings": {"particles": m, "odometry_samples": samples, "filter_steps": steps,
+                           "repeats": repeats},
+    }
+
+
+def _weigh_time(n: int, m: int, rng: np.random.Generator, repeats: int) -> float:
+    """Best time (s) of the weight kernel for ``m`` particles about UAV 0 of a group of ``n``
+    on the default map."""
+    scene = GroupScene.on_default_map(n)
+    x, y, gamma = scene.cloud(rng, m)
+    cos_g, sin_g = np.cos(gamma), np.sin(gamma)
+    readings = scene.readings(rng)
+    inv_two_sigma2 = np.full(n, 0.5 / PAPER.sensors.sigma_mag_nt**2)
+    rel_xy = np.ascontiguousarray(scene.rel_xy_m)
+    grid = scene.magnetic_map.kernel_grid()
+    out = np.empty(m)
+    return best_of(lambda: kernels.log_likelihood(
+        x, y, cos_g, sin_g, rel_xy, readings, inv_two_sigma2, grid.values, grid.x0_m,
+        grid.y0_m, grid.inv_dx, grid.inv_dy, out), repeats)
 
 
 def _max_abs_difference(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:

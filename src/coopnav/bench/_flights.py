@@ -37,6 +37,9 @@ SCALE_UAVS = 64
 TRIAL_UAVS = 16
 #: Worker counts of the Monte Carlo measurement; the speed-up is the second's over the first's.
 MC_WORKERS = (1, 2)
+#: The ``mode`` of :func:`trial_config` that flies the trial with the dead-reckoning estimator:
+#: the simulation loop (truth, sensors, packet stores, records) without the filters.
+LOOP_ONLY = "loop-only"
 #: The metric compared between the Monte Carlo batches (one value per trial).
 MC_METRIC = "mean_position_error_m"
 #: Arguments of the start-up measurement: a 1 s demo flight that writes no time series or
@@ -46,11 +49,13 @@ STARTUP_ARGS = ("run", "--set", "scenario.duration_s=1", "--set", "output.timese
 
 
 def trial_config(n_uavs: int, mode: str, duration_s: float, particles: int) -> Config:
-    """The paper's baseline with group size, filter mode, flight time and particles set, and
-    no output files (``output.timeseries``, ``plots`` and ``particle_snapshots`` off)."""
+    """The paper's baseline with group size, flight time and particles set, and no output
+    files (``output.timeseries``, ``plots`` and ``particle_snapshots`` off); ``mode`` is a
+    ``filter.mode``, or :data:`LOOP_ONLY` for the dead-reckoning estimator."""
+    estimator = ['estimator="dead-reckoning"'] if mode == LOOP_ONLY else [f'filter.mode="{mode}"']
     return resolve_config(None, "paper", [
         f"scenario.n_uavs={n_uavs}", f"scenario.duration_s={duration_s}",
-        f"filter.particles={particles}", f'filter.mode="{mode}"', "output.timeseries=false",
+        f"filter.particles={particles}", *estimator, "output.timeseries=false",
         "output.plots=false", "output.particle_snapshots=0",
     ])
 
@@ -85,7 +90,8 @@ def timed_trial(n_uavs: int, mode: str, settings: BenchSettings, log: Log) -> fl
 
 
 def trials(settings: BenchSettings, log: Log) -> dict[str, Any]:
-    """One trial each: N = 16 tracked, N = 16 per-vehicle, N = 64 tracked.
+    """One trial each: N = 16 tracked, N = 16 per-vehicle, N = 64 tracked, and N = 16 with
+    the dead-reckoning estimator (``trial_loop``: the loop's cost without the filters).
 
     Figures: wall time (s) and real-time factor (flight s / wall s) of each, and the peak RSS
     of this process right after the per-vehicle trial (MiB).
@@ -93,7 +99,8 @@ def trials(settings: BenchSettings, log: Log) -> dict[str, Any]:
     figures: dict[str, Any] = {}
     for key, n_uavs, mode in (("trial_tracked", TRIAL_UAVS, "tracked"),
                               ("trial_per_vehicle", TRIAL_UAVS, "per-vehicle"),
-                              ("trial_n64_tracked", SCALE_UAVS, "tracked")):
+                              ("trial_n64_tracked", SCALE_UAVS, "tracked"),
+                              ("trial_loop", TRIAL_UAVS, LOOP_ONLY)):
         wall_s = timed_trial(n_uavs, mode, settings, log)
         figures[f"{key}_s"] = wall_s
         figures[f"{key}_real_time_factor"] = settings.trial_duration_s / wall_s

@@ -23,6 +23,7 @@ MEASUREMENTS: dict[str, Measurement] = {
     "interp": _cases.map_interpolation,
     "filter": _cases.filter_step,
     "ekf": _cases.ekf_step,
+    "floor": _cases.kernel_floor,
     "trials": _flights.trials,
     "mc": _flights.monte_carlo,
     "startup": _flights.startup,

@@ -23,6 +23,7 @@ from coopnav.comms import CommsNetwork
 from coopnav.config import Config
 from coopnav.estimation._filter_inputs import filter_inputs
 from coopnav.estimation._odometry_log import OdometryLog
+from coopnav.estimation._placement import place_group
 from coopnav.estimation.base import Exchange
 from coopnav.estimation.dead_reckoning import motion_model
 from coopnav.estimation.ekf import RangingEKF, authors_range_sigma, authors_state_noise
@@ -205,16 +206,8 @@ class CooperativeEstimator:
                 self.filter_steps[i] = self._filter_step[i]
         else:
             t = self.tracked
-            estimate = self._pf[t].estimate()
-            x, y, heading = estimate[:3]
-            gamma = estimate[3] if estimate.size > 3 else 0.0
-            c, s = np.cos(gamma), np.sin(gamma)
-            relative = self._ekf[t].relative_positions(t)
-            placed = np.column_stack([x + c * relative[:, 0] - s * relative[:, 1],
-                                      y + s * relative[:, 0] + c * relative[:, 1],
-                                      self._ekf[t].poses[:, 2] + gamma])
-            placed[t] = (x, y, heading)
-            self.filter_poses[:] = placed
+            place_group(self._pf[t].estimate(), self._ekf[t].relative_positions(t),
+                        np.ascontiguousarray(self._ekf[t].poses[:, 2]), t, self.filter_poses)
             self.filter_steps[:] = self._filter_step[t]
         detached = self._down | np.isnan(self.filter_poses[:, 0])
         self.filter_poses[detached] = np.nan

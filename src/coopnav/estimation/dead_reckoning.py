@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from coopnav.estimation.base import Exchange
+from coopnav.vehicles import per_uav
 
 
 def motion_model(pose: NDArray[np.float64], speed_mps: NDArray[np.float64],
@@ -16,12 +20,21 @@ def motion_model(pose: NDArray[np.float64], speed_mps: NDArray[np.float64],
         y_k  = y_{k-1}  + Ts v_k sin(th_{k-1} + Ts w_k)
         th_k = th_{k-1} + Ts w_k
     """
+    pose = np.ascontiguousarray(pose, dtype=np.float64)
+    n = len(pose)
     out = np.empty(pose.shape)
-    heading = np.add(pose[:, 2], dt_s * yaw_rate_rps, out=out[:, 2])
-    step = dt_s * speed_mps
-    out[:, 0] = pose[:, 0] + step * np.cos(heading)
-    out[:, 1] = pose[:, 1] + step * np.sin(heading)
+    _motion_model(pose, per_uav(speed_mps, n), per_uav(yaw_rate_rps, n), float(dt_s), out)
     return out
+
+
+@numba.njit(cache=True)
+def _motion_model(pose, speed, yaw_rate, dt, out):
+    for i in range(pose.shape[0]):
+        heading = pose[i, 2] + dt * yaw_rate[i % yaw_rate.size]
+        step = dt * speed[i % speed.size]
+        out[i, 0] = pose[i, 0] + step * math.cos(heading)
+        out[i, 1] = pose[i, 1] + step * math.sin(heading)
+        out[i, 2] = heading
 
 
 class DeadReckoning:

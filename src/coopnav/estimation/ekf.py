@@ -202,18 +202,16 @@ class RangingEKF:
         the state directly (the authors' tuning, see :func:`authors_state_noise`). Values of
         UAVs dropped are ignored.
         """
-        n = self.n_uavs
-        group = (self.group_size,)
-        speed = np.broadcast_to(np.asarray(speed_mps, dtype=np.float64), group)[self.members]
-        yaw_rate = np.broadcast_to(np.asarray(yaw_rate_rps, dtype=np.float64), group)[
-            self.members]
+        speed = _group_values(speed_mps, self.group_size)
+        yaw_rate = _group_values(yaw_rate_rps, self.group_size)
         if state_noise is None:
             state_noise = _NO_STATE_NOISE
-        elif n < self.group_size:
-            state_noise = state_noise[self.members]
+        if self.members.size < self.group_size:
+            speed, yaw_rate = speed[self.members], yaw_rate[self.members]
+            if state_noise.shape[0] == self.group_size:
+                state_noise = state_noise[self.members]
         self._own_arrays()
-        _ekf_kernels.predict(self.x, self.P, np.ascontiguousarray(speed),
-                             np.ascontiguousarray(yaw_rate), float(dt_s),
+        _ekf_kernels.predict(self.x, self.P, speed, yaw_rate, float(dt_s),
                              self._odometry_variance, np.ascontiguousarray(state_noise))
 
     def update_ranges(self, pairs: ArrayLike, ranges_m: ArrayLike,
@@ -231,29 +229,33 @@ class RangingEKF:
             ``(P,)`` (or scalar) range noise sigma, m.
         """
         pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
-        z = np.asarray(ranges_m, dtype=np.float64).ravel()
+        z = np.ascontiguousarray(ranges_m, dtype=np.float64).ravel()
         if z.size != pairs.shape[0]:
             raise ValueError(f"{pairs.shape[0]} pairs but {z.size} ranges")
-        sigma = np.broadcast_to(np.asarray(sigma_range_m, dtype=np.float64), z.shape)
+        variance = _group_values(sigma_range_m, z.size) ** 2
         if self.members.size < self.group_size:
             pairs = self._index[pairs]
             kept = (pairs >= 0).all(axis=1)
             self.skipped_pairs += int(np.count_nonzero(~kept))
-            pairs, z, sigma = pairs[kept], z[kept], sigma[kept]
+            pairs, z, variance = pairs[kept], z[kept], variance[kept]
         if z.size == 0:
             return
         self._own_arrays()
         skipped, rejected = _ekf_kernels.update_ranges(
             self.x, self.P, np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1]),
-            z, np.ascontiguousarray(sigma**2), MIN_PREDICTED_RANGE_M, self._gate_threshold)
+            z, variance, MIN_PREDICTED_RANGE_M, self._gate_threshold)
         self.skipped_pairs += skipped
         self.rejected_ranges += rejected
 
     def _own_arrays(self) -> None:
         """Make ``x`` and ``P`` C-contiguous float64 arrays the kernels may write to (they
         may have been set from outside)."""
-        self.x = np.require(self.x, np.float64, ["C", "W", "O"])
-        self.P = np.require(self.P, np.float64, ["C", "W", "O"])
+        for name in ("x", "P"):
+            value = getattr(self, name)
+            flags = getattr(value, "flags", None)
+            if (flags is None or value.dtype != np.float64 or not flags.c_contiguous
+                    or not flags.writeable or not flags.owndata):
+                setattr(self, name, np.require(value, np.float64, ["C", "W", "O"]))
 
     def relative_positions(self, reference: int) -> NDArray[np.float64]:
         """``(N, 2)`` positions relative to UAV ``reference``, ``p_j - p_ref`` (eq. 9), m;
@@ -300,3 +302,10 @@ def authors_range_sigma(sigma_range_m: ArrayLike, update_dt_s: float) -> NDArray
     return np.sqrt(np.asarray(sigma_range_m, dtype=np.float64) * update_dt_s)
 
 
+def _group_values(values: ArrayLike, n: int) -> NDArray[np.float64]:
+    """``values`` as a C-contiguous ``(n,)`` float64 array: ``(n,)`` as it is, a scalar
+    repeated."""
+    out = np.ascontiguousarray(values, dtype=np.float64)
+    if out.shape == (n,):
+        return out
+    return np.ascontiguousarray(np.broadcast_to(out, (n,)))
