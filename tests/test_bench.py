@@ -101,8 +101,8 @@ def test_quick_floor_is_the_kernels_times_the_filter_steps(quick_run):
     step_ms = data["floor_propagate_ms"] + data["floor_weigh_ms"]
     assert data["floor_trial_tracked_s"] == pytest.approx(steps * step_ms / 1e3, rel=1e-12)
     assert data["floor_trial_per_vehicle_s"] == pytest.approx(16 * data["floor_trial_tracked_s"])
-    # Four times the readings to weigh by at N = 64.
-    assert data["floor_weigh_n64_ms"] > data["floor_weigh_ms"]
+    n64_ms = data["floor_propagate_ms"] + data["floor_weigh_n64_ms"]
+    assert data["floor_trial_n64_tracked_s"] == pytest.approx(steps * n64_ms / 1e3, rel=1e-12)
 
 
 def test_gather_sums_the_four_nodes_about_each_predicted_position():

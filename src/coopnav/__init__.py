@@ -2,10 +2,15 @@
 
 import os
 
-# numba's OpenMP threads spin while waiting for work; with many short parallel kernel calls
-# on a machine whose cores are busy (a Monte Carlo pool, other jobs) the spinning costs
-# milliseconds per call. A passive wait gives the same results without that cost.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# numba's OpenMP threads wait for the next parallel kernel call by spinning, then by
+# sleeping (GNU libgomp: GOMP_SPINCOUNT spins, 300,000 by default; none with
+# OMP_WAIT_POLICY=PASSIVE). A trial calls its kernels a few times every radio step, a
+# fraction of a millisecond apart, and a sleeping thread takes tens of microseconds to wake,
+# a good part of a 10,000-particle kernel call. Three million spins (some 50 ms) keep the
+# threads awake through a trial's Python between the calls, and let them sleep soon after
+# the process stops calling kernels, so they take no core from a Monte Carlo pool's workers
+# (one thread each) or other jobs for long.
+os.environ.setdefault("GOMP_SPINCOUNT", "3000000")
 
 from coopnav.config import Config, resolve_config
 from coopnav.errors import CoopnavError, MapFileError

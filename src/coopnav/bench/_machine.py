@@ -14,7 +14,7 @@ import numpy as np
 CPUINFO = Path("/proc/cpuinfo")
 #: Environment variables that set thread pools (numba's, OpenMP's, the BLAS libraries').
 THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "NUMBA_THREADING_LAYER", "OMP_NUM_THREADS",
-                    "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+                    "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "GOMP_SPINCOUNT")
 
 
 def cpu_model(cpuinfo: Path = CPUINFO) -> str:
