@@ -45,7 +45,8 @@ FIGURES = (
     "peak_rss_children_mb", "startup_s", "interp_points_per_s", "scipy_points_per_s",
     "interp_speedup", "gather_terms_per_s", "kernel_gather_share", "floor_propagate_ms",
     "floor_weigh_ms", "floor_weigh_n64_ms", "floor_trial_tracked_s", "floor_trial_per_vehicle_s",
-    "floor_trial_n64_tracked_s", "trial_loop_s",
+    "floor_trial_n64_tracked_s", "trial_loop_s", "mc_trials_per_s_threaded",
+    "machine_two_process_scaling",
 )
 MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "numba_threads",
            "numba_version", "numpy_version", "python_version", "omp_wait_policy")

@@ -15,9 +15,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 import pyarrow.parquet as pq
 
+from coopnav.bench._scaling import two_process_scaling
 from coopnav.bench._scene import SEED
 from coopnav.bench._settings import BenchSettings, Log
 from coopnav.bench._timing import peak_rss_mb
@@ -113,9 +115,15 @@ def trials(settings: BenchSettings, log: Log) -> dict[str, Any]:
 
 
 def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
-    """The same Monte Carlo batch with 1 worker (in this process) and with 2 worker processes.
+    """The same Monte Carlo batch on 1 and on 2 single-threaded workers, and in this process
+    on all of numba's threads.
 
-    Figures: trials per second of each, the speed-up of 2 workers, whether the two batches'
+    One worker runs in this process with numba on one thread, as each of the 2 worker
+    processes runs, so the speed-up is that of adding a worker; the third batch shows what
+    numba's threads give one process instead. The reference: what two processes give on this
+    machine (:func:`coopnav.bench._scaling.two_process_scaling`), 2 for two whole cores.
+
+    Figures: trials per second of each, the speed-up of 2 workers, whether the batches'
     per-trial metrics are identical, and the peak RSS of the largest child process (MiB).
 
     Raises
@@ -128,31 +136,41 @@ def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
                           settings.mc_particles)
     run_trial(trial_config(settings.mc_uavs, "tracked", WARM_UP_S, settings.mc_particles), SEED,
               load_navigation_map(config.map))
-    rates: dict[int, float] = {}
-    metrics: dict[int, np.ndarray] = {}
-    for workers in MC_WORKERS:
-        with tempfile.TemporaryDirectory(prefix="coopnav-bench-") as tmp:
-            folder = Path(tmp) / "batch"
-            start = time.perf_counter()
-            run_batch(config, count, folder, SEED, Backend(workers=workers))
-            wall_s = time.perf_counter() - start
-            metrics[workers] = _trial_metric(folder / "trials.parquet")
-        rates[workers] = count / wall_s
-        log(f"  {count} trials on {workers} worker(s): {wall_s:.3g} s")
-    one, two = MC_WORKERS
-    identical = bool(np.array_equal(metrics[one], metrics[two], equal_nan=True))
+    threads = numba.get_num_threads()
+    rates: dict[str, float] = {}
+    metrics: dict[str, np.ndarray] = {}
+    for label, workers, numba_threads in (("1", 1, 1), ("2", 2, 1), ("threaded", 1, threads)):
+        numba.set_num_threads(numba_threads)
+        try:
+            with tempfile.TemporaryDirectory(prefix="coopnav-bench-") as tmp:
+                folder = Path(tmp) / "batch"
+                start = time.perf_counter()
+                run_batch(config, count, folder, SEED, Backend(workers=workers))
+                wall_s = time.perf_counter() - start
+                metrics[label] = _trial_metric(folder / "trials.parquet")
+        finally:
+            numba.set_num_threads(threads)
+        rates[label] = count / wall_s
+        log(f"  {count} trials on {workers} worker(s), {numba_threads} numba thread(s) each: "
+            f"{wall_s:.3g} s")
+    machine_scaling = two_process_scaling()
+    log(f"  two processes do {machine_scaling:.3g} times the work of one here")
+    identical = all(np.array_equal(metrics["1"], metrics[label], equal_nan=True)
+                    for label in metrics)
     if not identical:
-        log(f"  warning: the batches' {MC_METRIC} differ between {one} and {two} workers")
+        log(f"  warning: the batches' {MC_METRIC} differ")
     return {
-        "mc_trials_per_s_1": rates[one],
-        "mc_trials_per_s_2": rates[two],
-        "mc_speedup_2_workers": rates[two] / rates[one],
+        "mc_trials_per_s_1": rates["1"],
+        "mc_trials_per_s_2": rates["2"],
+        "mc_speedup_2_workers": rates["2"] / rates["1"],
+        "mc_trials_per_s_threaded": rates["threaded"],
+        "machine_two_process_scaling": machine_scaling,
         "mc_metrics_identical": identical,
         "peak_rss_children_mb": peak_rss_mb(resource.RUSAGE_CHILDREN),
         "mc_settings": {"trials": count, "uavs": settings.mc_uavs,
                         "duration_s": settings.mc_duration_s,
                         "particles": settings.mc_particles, "mode": "tracked",
-                        "workers": list(MC_WORKERS), "seed": SEED},
+                        "workers": list(MC_WORKERS), "numba_threads": threads, "seed": SEED},
     }
 
 
