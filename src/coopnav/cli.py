@@ -188,7 +188,7 @@ def mc(
     """
 
     from coopnav.config import resolve_config
-    from coopnav.montecarlo import BatchProgress, dask_session, run_batch
+    from coopnav.montecarlo import BatchProgress, run_batch, worker_session
     from coopnav.provenance import Invocation
 
     invocation = Invocation()
@@ -196,7 +196,7 @@ def mc(
         preset = "demo"
     config = resolve_config(config_file, preset, overrides)
     # The scheduler is reached before the batch folder is made: a bad address leaves nothing.
-    with dask_session(_backend(workers, scheduler, cluster)) as backend, _trials_bar() as bar:
+    with worker_session(_backend(workers, scheduler, cluster)) as backend, _trials_bar() as bar:
         task = bar.add_task(f"trials ({backend.describe()})", total=trials, failed=0)
 
         def show(state: BatchProgress) -> None:
@@ -266,11 +266,11 @@ def reproduce(
         raise CoopnavError("--out DIR is required")
     if out.exists() and not out.is_dir():
         raise CoopnavError(f"--out {out}: exists and is not a folder")
-    from coopnav.montecarlo import dask_session
+    from coopnav.montecarlo import worker_session
 
     ran = 0
     tasks: dict[tuple[str, str], Any] = {}
-    with _trials_bar() as bar, dask_session(_backend(workers, scheduler, cluster)) as backend:
+    with _trials_bar() as bar, worker_session(_backend(workers, scheduler, cluster)) as backend:
         for study in studies:
 
             def show(label: str, state: BatchProgress, study_name: str = study.name) -> None:

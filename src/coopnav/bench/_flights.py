@@ -24,7 +24,7 @@ from coopnav.bench._scene import SEED
 from coopnav.bench._settings import BenchSettings, Log
 from coopnav.bench._timing import peak_rss_mb
 from coopnav.config import Config, resolve_config
-from coopnav.montecarlo import Backend, run_batch
+from coopnav.montecarlo import Backend, run_batch, worker_session
 from coopnav.simulation import run_trial
 from coopnav.world import load_navigation_map
 
@@ -120,8 +120,11 @@ def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
 
     One worker runs in this process with numba on one thread, as each of the 2 worker
     processes runs, so the speed-up is that of adding a worker; the third batch shows what
-    numba's threads give one process instead. The reference: what two processes give on this
-    machine (:func:`coopnav.bench._scaling.two_process_scaling`), 2 for two whole cores.
+    numba's threads give one process instead. The workers are started and warmed by a batch
+    of short flights first (as a study's session keeps them across its cases), so the
+    figures are the throughput of running trials, not of starting processes. The reference:
+    what two processes give on this machine
+    (:func:`coopnav.bench._scaling.two_process_scaling`), 2 for two whole cores.
 
     Figures: trials per second of each, the speed-up of 2 workers, whether the batches'
     per-trial metrics are identical, and the peak RSS of the largest child process (MiB).
@@ -134,18 +137,20 @@ def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
     count = settings.mc_trials
     config = trial_config(settings.mc_uavs, "tracked", settings.mc_duration_s,
                           settings.mc_particles)
-    run_trial(trial_config(settings.mc_uavs, "tracked", WARM_UP_S, settings.mc_particles), SEED,
-              load_navigation_map(config.map))
+    warm_up = trial_config(settings.mc_uavs, "tracked", WARM_UP_S, settings.mc_particles)
     threads = numba.get_num_threads()
     rates: dict[str, float] = {}
     metrics: dict[str, np.ndarray] = {}
     for label, workers, numba_threads in (("1", 1, 1), ("2", 2, 1), ("threaded", 1, threads)):
         numba.set_num_threads(numba_threads)
         try:
-            with tempfile.TemporaryDirectory(prefix="coopnav-bench-") as tmp:
+            with (tempfile.TemporaryDirectory(prefix="coopnav-bench-") as tmp,
+                  worker_session(Backend(workers=workers)) as backend):
+                # Every worker started and warm (imports, numba's cache) before the clock.
+                run_batch(warm_up, workers, Path(tmp) / "warm-up", SEED, backend)
                 folder = Path(tmp) / "batch"
                 start = time.perf_counter()
-                run_batch(config, count, folder, SEED, Backend(workers=workers))
+                run_batch(config, count, folder, SEED, backend)
                 wall_s = time.perf_counter() - start
                 metrics[label] = _trial_metric(folder / "trials.parquet")
         finally:

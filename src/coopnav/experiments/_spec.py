@@ -121,7 +121,7 @@ def run_study(study: Study, trials: int, out_dir: Path, seed: int = 0,
         An unknown case label, a bad config, or a folder holding another batch.
     """
     from coopnav.config import resolve_config
-    from coopnav.montecarlo import dask_session, run_batch
+    from coopnav.montecarlo import run_batch, worker_session
 
     labels = study.case_labels()
     chosen = labels if cases is None else list(cases)
@@ -133,7 +133,7 @@ def run_study(study: Study, trials: int, out_dir: Path, seed: int = 0,
                                         "duration_s": duration_s, "particles": particles,
                                         "overrides": list(overrides)})
     batches: dict[str, BatchResult] = {}
-    with dask_session(backend or Backend()) as session:
+    with worker_session(backend or Backend()) as session:
         for label, case_sets in study.cases:
             if label not in chosen:
                 continue

@@ -30,8 +30,10 @@ class Backend:
     workers: int | None = None
     scheduler: str | None = None
     local_cluster: bool = False
-    #: An open Dask client (see :func:`dask_session`): batches submit to it and leave it open.
+    #: An open Dask client (see :func:`worker_session`): batches submit to it and leave it open.
     client: Any = field(default=None, compare=False, repr=False)
+    #: An open local process pool (see :func:`worker_session`), used the same way.
+    pool: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.scheduler is not None and self.local_cluster:
@@ -60,41 +62,58 @@ def run_tasks(tasks: Sequence[TrialTask], backend: Backend) -> Iterator[dict[str
         return iter(())
     if backend.scheduler is not None or backend.local_cluster:
         return _dask_rows(tasks, backend)
-    if backend.worker_count == 1:
+    if backend.pool is None and backend.worker_count == 1:
         return (run_trial_row(task) for task in tasks)
-    return _pool_rows(tasks, backend.worker_count)
+    return _pool_rows(tasks, backend)
 
 
-def _pool_rows(tasks: Sequence[TrialTask], workers: int) -> Iterator[dict[str, Any]]:
-    # 'spawn': a forked child would inherit numba's thread pool and locks from this process.
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context,
-                             initializer=limit_numba_threads) as pool:
-        futures = [pool.submit(run_trial_row, task) for task in tasks]
+def _pool_rows(tasks: Sequence[TrialTask], backend: Backend) -> Iterator[dict[str, Any]]:
+    with worker_session(backend, len(tasks)) as session:
+        futures = [session.pool.submit(run_trial_row, task) for task in tasks]
         for future in as_completed(futures):
             yield future.result()
 
 
+def _open_pool(workers: int) -> ProcessPoolExecutor:
+    # 'spawn': a forked child would inherit numba's thread pool and locks from this process.
+    return ProcessPoolExecutor(max_workers=workers,
+                               mp_context=multiprocessing.get_context("spawn"),
+                               initializer=limit_numba_threads)
+
+
 @contextmanager
-def dask_session(backend: Backend) -> Iterator[Backend]:
-    """``backend`` with one Dask client (and LocalCluster) held open across many batches, so
-    a study of many cases starts its cluster once; any other backend as it is.
+def worker_session(backend: Backend, tasks: int | None = None) -> Iterator[Backend]:
+    """``backend`` with its workers held open across many batches, so a study of many cases
+    starts them once (a worker process takes seconds to import coopnav and load numba's
+    cache): a Dask client (and LocalCluster), or a local process pool when ``backend`` has
+    more than one worker; a one-worker backend as it is. ``tasks``: the most trials the
+    session runs, if known (no more processes than that start).
 
     Raises
     ------
     CoopnavError
         The scheduler cannot be reached.
     """
-    if backend.client is not None or not (backend.scheduler or backend.local_cluster):
+    if backend.client is not None or backend.pool is not None:
         yield backend
         return
-    client, cluster = _connect(backend)
+    if backend.scheduler or backend.local_cluster:
+        client, cluster = _connect(backend)
+        try:
+            yield replace(backend, client=client)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        return
+    if backend.worker_count == 1:
+        yield backend
+        return
+    pool = _open_pool(min(backend.worker_count, tasks or backend.worker_count))
     try:
-        yield replace(backend, client=client)
+        yield replace(backend, pool=pool)
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        pool.shutdown(cancel_futures=True)
 
 
 def _connect(backend: Backend) -> tuple[Any, Any]:
@@ -130,7 +149,7 @@ def _check_address(address: str) -> None:
 def _dask_rows(tasks: Sequence[TrialTask], backend: Backend) -> Iterator[dict[str, Any]]:
     from distributed import as_completed as dask_completed
 
-    with dask_session(backend) as session:
+    with worker_session(backend) as session:
         futures = [session.client.submit(run_trial_row, task, True, pure=False)
                    for task in tasks]
         try:
