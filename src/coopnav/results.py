@@ -13,15 +13,6 @@ from coopnav.atomic import write_dataset, write_text
 from coopnav.config import config_to_toml
 from coopnav.maps import MagneticMap
 from coopnav.metrics import distance_error_series, position_errors_m
-from coopnav.plots import (
-    SNAPSHOT_PANELS,
-    animate_flight,
-    plot_distance_errors,
-    plot_errors,
-    plot_particle_snapshots,
-    plot_tracks,
-    save_figure,
-)
 from coopnav.simulation import Snapshot, TrialRecord
 
 # Positions stay float64 (centimetres at hundreds of km); the rest is stored as float32.
@@ -81,13 +72,17 @@ def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: Magn
     ]
     if record.config.output.timeseries:
         written.append(write_dataset(timeseries_dataset(record), out_dir / "timeseries.nc"))
+    if record.config.output.plots or record.config.output.animate:
+        # matplotlib takes half a second to import: only runs that plot pay for it.
+        from coopnav import plots
     if record.config.output.plots:
         stride = max(1, record.truth.shape[0] // PLOT_POINTS)
         label = f"{record.config.estimator}, N = {record.config.scenario.n_uavs}"
-        tracks = plot_tracks(navigation_map, record.truth[::stride], record.estimate[::stride],
-                             record.dead_reckoning[::stride],
-                             f"true (solid), estimated (dashed), dead reckoning (dotted); {label}")
-        written.append(save_figure(tracks, out_dir / "tracks.png"))
+        tracks = plots.plot_tracks(
+            navigation_map, record.truth[::stride], record.estimate[::stride],
+            record.dead_reckoning[::stride],
+            f"true (solid), estimated (dashed), dead reckoning (dotted); {label}")
+        written.append(plots.save_figure(tracks, out_dir / "tracks.png"))
         tracked = record.config.scenario.tracked_uav
         errors = {
             f"UAV {tracked} {record.config.estimator}":
@@ -97,23 +92,27 @@ def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: Magn
         }
         if record.config.estimator == "dead-reckoning":
             errors.popitem()
-        figure = plot_errors(record.time_s[::stride], errors, f"position error; {label}")
-        written.append(save_figure(figure, out_dir / "error.png"))
+        figure = plots.plot_errors(record.time_s[::stride], errors, f"position error; {label}")
+        written.append(plots.save_figure(figure, out_dir / "error.png"))
         if record.config.scenario.n_uavs > 1:
-            figure = plot_distance_errors(*distance_error_series(record),
+            figure = plots.plot_distance_errors(*distance_error_series(record),
                                           f"inter-UAV distance error; {label}")
-            written.append(save_figure(figure, out_dir / "distance_error.png"))
+            written.append(plots.save_figure(figure, out_dir / "distance_error.png"))
         if record.snapshots:
-            figure = plot_particle_snapshots(navigation_map, _spread(record.snapshots), tracked,
-                                             f"particle cloud of UAV {tracked}; {label}")
-            written.append(save_figure(figure, out_dir / "particles.png"))
+            figure = plots.plot_particle_snapshots(
+                navigation_map, _spread(record.snapshots), tracked,
+                f"particle cloud of UAV {tracked}; {label}")
+            written.append(plots.save_figure(figure, out_dir / "particles.png"))
     if record.config.output.animate and record.snapshots:
-        written.append(animate_flight(navigation_map, record.snapshots,
+        written.append(plots.animate_flight(navigation_map, record.snapshots,
                                       record.config.scenario.tracked_uav, out_dir / "flight.gif"))
     return written
 
 
 def _spread(snapshots: list[Snapshot]) -> list[Snapshot]:
-    """At most :data:`SNAPSHOT_PANELS` snapshots, evenly over the flight, the last included."""
+    """At most :data:`coopnav.plots.SNAPSHOT_PANELS` snapshots, evenly over the flight, the
+    last included."""
+    from coopnav.plots import SNAPSHOT_PANELS
+
     picks = np.linspace(0, len(snapshots) - 1, min(SNAPSHOT_PANELS, len(snapshots)))
     return [snapshots[i] for i in picks.round().astype(int)]

@@ -22,7 +22,7 @@ import copy
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.stats import chi2
+from scipy.special import chdtri
 
 from coopnav.estimation import _ekf_kernels
 from coopnav.vehicles import wrap_angle
@@ -153,7 +153,7 @@ class RangingEKF:
         ]) ** 2
         self.gate_probability = gate_probability
         self._gate_threshold = (np.inf if gate_probability is None
-                                else float(chi2.ppf(gate_probability, df=1)))
+                                else float(chdtri(1.0, 1.0 - gate_probability)))
         self.skipped_pairs = 0
         self.rejected_ranges = 0
         self.group_size = n

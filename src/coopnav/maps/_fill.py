@@ -2,12 +2,16 @@
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import interpolate, ndimage
-from scipy.spatial import QhullError
+from scipy import ndimage
 
 
 def fill_holes(values: NDArray[np.float64]) -> NDArray[np.float64]:
     """Fill NaN nodes: linear (Delaunay) inside the hull of the data, nearest node outside."""
+    # Imported here: scipy.interpolate takes a third of a second to import, and only grids
+    # with holes need it.
+    from scipy import interpolate
+    from scipy.spatial import QhullError
+
     holes = np.isnan(values)
     filled = values.copy()
     rows, cols = np.nonzero(~holes)
