@@ -9,8 +9,10 @@ import os
 # a good part of a 10,000-particle kernel call. Three million spins (some 50 ms) keep the
 # threads awake through a trial's Python between the calls, and let them sleep soon after
 # the process stops calling kernels, so they take no core from a Monte Carlo pool's workers
-# (one thread each) or other jobs for long.
-os.environ.setdefault("GOMP_SPINCOUNT", "3000000")
+# (one thread each) or other jobs for long. A wait policy the user sets is left alone (libgomp
+# lets GOMP_SPINCOUNT override it).
+if "OMP_WAIT_POLICY" not in os.environ:
+    os.environ.setdefault("GOMP_SPINCOUNT", "3000000")
 
 from coopnav.config import Config, resolve_config
 from coopnav.errors import CoopnavError, MapFileError
