@@ -15,6 +15,7 @@ from coopnav.vehicles import (
     advance,
     make_lanes,
     max_along_track_m,
+    per_uav,
     steering,
     wrap_angle,
     yaw_rate,
@@ -192,6 +193,17 @@ def test_steering_is_the_gain_law_clipped_at_the_limit():
     assert got[2] == -limit and got[3] == limit
     assert got[4] == pytest.approx(got[5])
     assert np.abs(got).max() <= limit
+
+
+def test_per_uav_values_are_one_for_all_or_one_each():
+    np.testing.assert_array_equal(per_uav(2.5, 3), [2.5])
+    np.testing.assert_array_equal(per_uav([1, 2, 3], 3), [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="one value or 3"):
+        per_uav([1.0, 2.0], 3)
+    pose = np.zeros((3, 3))
+    np.testing.assert_array_equal(advance(pose, 10.0, 0.0, 1.0)[:, 0], [10.0, 10.0, 10.0])
+    with pytest.raises(ValueError, match="one value or 3"):
+        advance(pose, np.ones(2), 0.0, 1.0)
 
 
 def test_a_saturated_turn_still_converges():
