@@ -95,26 +95,33 @@ def _open_unit(key, base, j):
 
 
 @numba.njit(inline="always", cache=True)
+def _ziggurat_try(bits):
+    """One ziggurat try from 64 random bits: the layer (7 low bits, unsigned, so indexing
+    adds no wraparound branch and loops of tries vectorize), the sign (bit 7), the abscissa
+    (top 53 bits), and whether it falls inside the layer's rectangle (accepted at once)."""
+    layer = bits & np.uint64(127)
+    negative = (bits >> np.uint64(7)) & np.uint64(1) == np.uint64(1)
+    z = float(bits >> np.uint64(11)) * UNIT_53 * ZIGGURAT_X[layer]
+    return z, layer, negative, z < ZIGGURAT_X[layer + np.uint64(1)]
+
+
+@numba.njit(inline="always", cache=True)
 def normal_draw(key, draw):
     """Standard normal number ``draw`` of the stream ``key`` (ziggurat, 128 layers).
 
-    Draw ``n`` uses the SplitMix64 states ``key + (64 n + j) G``, ``j = 1, 2, ...``: the
-    first gives the layer (7 low bits), the sign (bit 7) and the abscissa (top 53 bits);
-    the rest serve the rare wedge and tail tests.
+    Draw ``n`` uses the SplitMix64 states ``key + (64 n + j) G``, ``j = 1, 2, ...``: each
+    try takes one (:func:`_ziggurat_try`); the rest serve the rare wedge and tail tests.
     """
     base = np.uint64(draw) * np.uint64(DRAW_STRIDE)
     j = 0
     z = 0.0
     negative = False
     while j < DRAW_STRIDE - 3:
-        bits = _bits(key, base, j)
+        z, layer, negative, accepted = _ziggurat_try(_bits(key, base, j))
         j += 1
-        layer = int(bits & np.uint64(127))
-        negative = (bits >> np.uint64(7)) & np.uint64(1) == np.uint64(1)
-        z = float(bits >> np.uint64(11)) * UNIT_53 * ZIGGURAT_X[layer]
-        if z < ZIGGURAT_X[layer + 1]:
+        if accepted:
             break
-        if layer == 0:
+        if layer == np.uint64(0):
             # The tail beyond r (Marsaglia, 1964): r + a with a ~ Exp(r), accepted when
             # an Exp(1) draw exceeds a^2 / 2.
             a = -math.log(_open_unit(key, base, j)) / ZIGGURAT_R
@@ -125,7 +132,7 @@ def normal_draw(key, draw):
                 break
             continue
         low = ZIGGURAT_F[layer]
-        y = low + _open_unit(key, base, j) * (ZIGGURAT_F[layer + 1] - low)
+        y = low + _open_unit(key, base, j) * (ZIGGURAT_F[layer + np.uint64(1)] - low)
         j += 1
         if y < math.exp(-0.5 * z * z):
             break
@@ -138,11 +145,8 @@ def block_normals(key, first, rows, row, out):
     ``q < B``: :func:`normal_draw`'s numbers, its first try vectorized."""
     for q in range(out.size):
         base = np.uint64((first + q) * rows + row) * np.uint64(DRAW_STRIDE)
-        bits = _bits(key, base, 0)
-        layer = bits & np.uint64(127)
-        z = float(bits >> np.uint64(11)) * UNIT_53 * ZIGGURAT_X[layer]
-        accepted = z < ZIGGURAT_X[layer + np.uint64(1)]
-        z = -z if (bits >> np.uint64(7)) & np.uint64(1) == np.uint64(1) else z
+        z, _, negative, accepted = _ziggurat_try(_bits(key, base, 0))
+        z = -z if negative else z
         # NaN marks a rejected first try, for the loop below.
         out[q] = z if accepted else math.nan
     for q in range(out.size):
