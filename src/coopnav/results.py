@@ -96,7 +96,7 @@ def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: Magn
         written.append(plots.save_figure(figure, out_dir / "error.png"))
         if record.config.scenario.n_uavs > 1:
             figure = plots.plot_distance_errors(*distance_error_series(record),
-                                          f"inter-UAV distance error; {label}")
+                                                f"inter-UAV distance error; {label}")
             written.append(plots.save_figure(figure, out_dir / "distance_error.png"))
         if record.snapshots:
             figure = plots.plot_particle_snapshots(

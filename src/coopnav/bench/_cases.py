@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -59,23 +59,15 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
     """
     m, n = settings.kernel_particles, settings.kernel_uavs
     scene = GroupScene.on_default_map(n)
-    rng = np.random.default_rng(SEED)
-    px, py, pgamma = scene.cloud(rng, m)
-    # The filter keeps each particle's cos and sin of gamma; both sides get them.
-    cos_g, sin_g = np.cos(pgamma), np.sin(pgamma)
-    readings = scene.readings(rng)
-    inv_two_sigma2 = np.full(n, 0.5 / PAPER.sensors.sigma_mag_nt**2)
-    rel_xy = np.ascontiguousarray(scene.rel_xy_m)
+    inputs = _WeightInputs.about_uav_0(scene, m, np.random.default_rng(SEED))
     out = np.empty(m)
 
     def compiled(grid: KernelGrid) -> Callable[[], None]:
-        return lambda: kernels.log_likelihood(px, py, cos_g, sin_g, rel_xy, readings,
-                                              inv_two_sigma2, grid.values, grid.x0_m,
-                                              grid.y0_m, grid.inv_dx, grid.inv_dy, out)
+        return lambda: kernels.log_likelihood(*inputs, grid.values, grid.x0_m, grid.y0_m,
+                                              grid.inv_dx, grid.inv_dy, out)
 
     def numpy_reference(grid: KernelGrid) -> NDArray[np.float64]:
-        return reference.log_likelihood(px, py, cos_g, sin_g, rel_xy, readings,
-                                        inv_two_sigma2, grid.values, grid.x0_m, grid.y0_m,
+        return reference.log_likelihood(*inputs, grid.values, grid.x0_m, grid.y0_m,
                                         grid.inv_dx, grid.inv_dy)
 
     grid64 = scene.magnetic_map.kernel_grid(np.float64)
@@ -88,8 +80,8 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
     numpy_s = best_of(lambda: numpy_reference(grid64), repeats)
     log(f"  kernel {m * n / kernel_s:.3g} updates/s, NumPy {m * n / numpy_s:.3g}")
     one_thread_s = best_of_one_thread(compiled(grid64), repeats)
-    nodes = node_indices(px, py, rel_xy, grid64.x0_m, grid64.y0_m, grid64.inv_dx, grid64.inv_dy,
-                         grid64.values.shape[1])
+    nodes = node_indices(inputs.px, inputs.py, inputs.rel_xy, grid64.x0_m, grid64.y0_m,
+                         grid64.inv_dx, grid64.inv_dy, grid64.values.shape[1])
     flat = grid64.values.ravel()
     gather_s = best_of(lambda: gather_sum(flat, nodes, grid64.values.shape[1], out), repeats)
     float32_s = best_of(compiled(grid32), repeats)
@@ -266,16 +258,32 @@ def _weigh_time(n: int, m: int, rng: np.random.Generator, repeats: int) -> float
     """Best time (s) of the weight kernel for ``m`` particles about UAV 0 of a group of ``n``
     on the default map."""
     scene = GroupScene.on_default_map(n)
-    x, y, gamma = scene.cloud(rng, m)
-    cos_g, sin_g = np.cos(gamma), np.sin(gamma)
-    readings = scene.readings(rng)
-    inv_two_sigma2 = np.full(n, 0.5 / PAPER.sensors.sigma_mag_nt**2)
-    rel_xy = np.ascontiguousarray(scene.rel_xy_m)
+    inputs = _WeightInputs.about_uav_0(scene, m, rng)
     grid = scene.magnetic_map.kernel_grid()
     out = np.empty(m)
     return best_of(lambda: kernels.log_likelihood(
-        x, y, cos_g, sin_g, rel_xy, readings, inv_two_sigma2, grid.values, grid.x0_m,
-        grid.y0_m, grid.inv_dx, grid.inv_dy, out), repeats)
+        *inputs, grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy, out), repeats)
+
+
+class _WeightInputs(NamedTuple):
+    """The weight kernel's arguments before the map grid, in its order."""
+
+    px: NDArray[np.float64]
+    py: NDArray[np.float64]
+    cos_gamma: NDArray[np.float64]
+    sin_gamma: NDArray[np.float64]
+    rel_xy: NDArray[np.float64]
+    readings: NDArray[np.float64]
+    inv_two_sigma2: NDArray[np.float64]
+
+    @classmethod
+    def about_uav_0(cls, scene: GroupScene, m: int, rng: np.random.Generator) -> _WeightInputs:
+        """``m`` particles about UAV 0 of ``scene`` and the group's readings with the paper's
+        noise; the filter keeps each particle's cos and sin of gamma, and so do these."""
+        px, py, gamma = scene.cloud(rng, m)
+        readings = scene.readings(rng)
+        return cls(px, py, np.cos(gamma), np.sin(gamma), np.ascontiguousarray(scene.rel_xy_m),
+                   readings, np.full(scene.n_uavs, 0.5 / PAPER.sensors.sigma_mag_nt**2))
 
 
 def _max_abs_difference(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:

@@ -252,9 +252,9 @@ class RangingEKF:
         may have been set from outside)."""
         for name in ("x", "P"):
             value = getattr(self, name)
-            flags = getattr(value, "flags", None)
-            if (flags is None or value.dtype != np.float64 or not flags.c_contiguous
-                    or not flags.writeable or not flags.owndata):
+            if not (isinstance(value, np.ndarray) and value.dtype == np.float64
+                    and value.flags.c_contiguous and value.flags.writeable
+                    and value.flags.owndata):
                 setattr(self, name, np.require(value, np.float64, ["C", "W", "O"]))
 
     def relative_positions(self, reference: int) -> NDArray[np.float64]:

@@ -55,13 +55,14 @@ def per_uav(values: ArrayLike, n: int) -> NDArray[np.float64]:
 @numba.njit(cache=True)
 def _advance(pose, speed, yaw_rate, dt, out):
     for i in range(pose.shape[0]):
-        turn = yaw_rate[i % yaw_rate.size] * dt[i % dt.size]
+        step_s = dt[i % dt.size]
+        turn = yaw_rate[i % yaw_rate.size] * step_s
         # Chord of the arc: dt * v * sinc(turn / 2), along the mean heading; exact for any turn.
         if abs(turn) < STRAIGHT_TURN_RAD:
             chord_factor = 1.0 - turn * turn / 24.0
         else:
             chord_factor = math.sin(turn / 2.0) / (turn / 2.0)
-        chord = speed[i % speed.size] * dt[i % dt.size] * chord_factor
+        chord = speed[i % speed.size] * step_s * chord_factor
         mid = pose[i, 2] + turn / 2.0
         out[i, 0] = pose[i, 0] + chord * math.cos(mid)
         out[i, 1] = pose[i, 1] + chord * math.sin(mid)
