@@ -49,7 +49,8 @@ FIGURES = (
     "machine_two_process_scaling",
 )
 MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "numba_threads",
-           "numba_version", "numpy_version", "python_version", "omp_wait_policy")
+           "numba_version", "numpy_version", "python_version", "omp_wait_policy",
+           "numba_vector_width")
 
 
 @pytest.fixture(scope="module")

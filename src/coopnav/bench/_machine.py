@@ -11,6 +11,8 @@ from typing import Any
 import numba
 import numpy as np
 
+from coopnav._environment import vector_width
+
 CPUINFO = Path("/proc/cpuinfo")
 #: Environment variables that set thread pools (numba's, OpenMP's, the BLAS libraries').
 THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "NUMBA_THREADING_LAYER", "OMP_NUM_THREADS",
@@ -39,8 +41,9 @@ def threading_layer() -> str:
 
 
 def describe_machine() -> dict[str, Any]:
-    """Cores, CPU model, numba's threads and layer, OMP_WAIT_POLICY and the other thread
-    variables that are set, and the versions of Python, numpy, numba and coopnav."""
+    """Cores, CPU model, numba's threads, layer and vector width, OMP_WAIT_POLICY and the
+    other thread variables that are set, and the versions of Python, numpy, numba and
+    coopnav."""
     affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     return {
         "cpu_model": cpu_model(),
@@ -49,6 +52,7 @@ def describe_machine() -> dict[str, Any]:
         "numba_threads": numba.get_num_threads(),
         "numba_threading_layer": threading_layer(),
         "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+        "numba_vector_width": vector_width(os.environ),
         "thread_variables": {name: os.environ[name] for name in THREAD_VARIABLES
                              if name in os.environ},
         "coopnav_version": metadata.version("coopnav"),

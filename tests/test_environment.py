@@ -1,0 +1,122 @@
+"""Importing coopnav sets numba's OpenMP spin count and, on AVX-512 hosts, 512-bit vectors,
+unless the user chose otherwise."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from coopnav._environment import (
+    OWN_FEATURES,
+    llvm_host_features,
+    set_vector_width,
+    vector_width,
+)
+
+AVX512_HOST = "+sse2,+avx2,+avx512f,+avx512dq"
+AVX2_HOST = "+sse2,+avx2,-avx512f"
+OWNED = f"{AVX512_HOST},-prefer-256-bit"
+SPIN_SCRIPT = "import os, coopnav; print(os.environ.get('GOMP_SPINCOUNT', 'unset'))"
+#: Both kernels on fixed inputs, in a fresh cache so they compile for this process's target.
+KERNEL_SCRIPT = """
+import sys, numpy as np, coopnav
+from coopnav.estimation import kernels
+m = 3001
+rng = np.random.default_rng(5)
+x, y = rng.normal(500.0, 80.0, m), rng.normal(400.0, 80.0, m)
+heading, gamma = rng.uniform(-3, 3, m), rng.normal(0, 0.01, m)
+trig = np.vstack([np.cos(heading), np.sin(heading), np.cos(gamma), np.sin(gamma)])
+kernels.propagate(x, y, heading, gamma, trig, np.array([20.0, 21.0]), np.array([0.01, -0.02]),
+                  0.1, np.uint64(99), 5.0, 0.1, 1e-4, True)
+values = np.sin(np.arange(60 * 50) / 17.0).reshape(50, 60) * 100.0
+rel = rng.normal(0.0, 100.0, (7, 2))
+readings = rng.normal(0.0, 50.0, 7)
+out = np.empty(m)
+kernels.log_likelihood(x, y, trig[2], trig[3], rel, readings, np.full(7, 0.02), values,
+                       0.0, 0.0, 0.1, 0.1, out)
+np.save(sys.argv[1], np.vstack([x, y, heading, gamma, trig, out]))
+"""
+
+
+def clean_environment(**given: str) -> dict[str, str]:
+    """This process's environment without the variables coopnav sets, plus ``given``."""
+    ours = ("GOMP_SPINCOUNT", "OMP_WAIT_POLICY", "NUMBA_CPU_FEATURES", "NUMBA_CPU_NAME",
+            "NUMBA_ENABLE_AVX", OWN_FEATURES)
+    return {**{k: v for k, v in os.environ.items() if k not in ours}, **given}
+
+
+@pytest.mark.parametrize("given, expected", [
+    ({}, "3000000"),
+    ({"GOMP_SPINCOUNT": "0"}, "0"),
+    ({"OMP_WAIT_POLICY": "PASSIVE"}, "unset"),
+])
+def test_spin_count_after_import(given, expected):
+    done = subprocess.run([sys.executable, "-c", SPIN_SCRIPT], env=clean_environment(**given),
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[-1] == expected
+
+
+def test_avx512_host_gets_512_bit_vectors():
+    environ: dict[str, str] = {}
+    set_vector_width(environ, lambda: AVX512_HOST)
+    assert environ == {"NUMBA_CPU_FEATURES": OWNED, OWN_FEATURES: OWNED}
+    assert vector_width(environ) == "512-bit (coopnav)"
+
+
+def test_host_without_avx512_is_left_to_llvm():
+    environ: dict[str, str] = {}
+    set_vector_width(environ, lambda: AVX2_HOST)
+    assert environ == {}
+    assert vector_width(environ) == "LLVM's default"
+
+
+@pytest.mark.parametrize("given", [
+    {"NUMBA_CPU_FEATURES": "+avx2"},
+    {"NUMBA_CPU_FEATURES": "+avx2", OWN_FEATURES: OWNED},
+    {"NUMBA_CPU_NAME": "generic"},
+    {"NUMBA_ENABLE_AVX": "0"},
+])
+def test_users_target_is_kept(given):
+    environ = dict(given)
+    set_vector_width(environ, lambda: AVX512_HOST)
+    assert environ == given
+    assert vector_width(environ) == "user's choice"
+
+
+def test_inherited_features_follow_this_host():
+    # A cluster job inherits its submitter's variables: another host's features must not
+    # stay, or numba would compile instructions this CPU lacks.
+    environ = {"NUMBA_CPU_FEATURES": OWNED, OWN_FEATURES: OWNED}
+    set_vector_width(environ, lambda: AVX2_HOST)
+    assert environ == {}
+    other = "+sse2,+avx2,+avx512f,+avx512bw"
+    environ = {"NUMBA_CPU_FEATURES": OWNED, OWN_FEATURES: OWNED}
+    set_vector_width(environ, lambda: other)
+    assert environ["NUMBA_CPU_FEATURES"] == f"{other},-prefer-256-bit"
+
+
+def test_numba_compiles_for_the_features_set():
+    script = "import coopnav, os; from numba.core import config; " \
+             "print(config.CPU_FEATURES == os.environ.get('NUMBA_CPU_FEATURES'))"
+    done = subprocess.run([sys.executable, "-c", script], env=clean_environment(),
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[-1] == "True"
+
+
+def test_kernels_bit_identical_at_both_vector_widths(tmp_path):
+    if "+avx512f" not in llvm_host_features().split(","):
+        pytest.skip("this host has no AVX-512: there is one vector width only")
+    results = []
+    for label, given in (("512", {}), ("256", {"NUMBA_CPU_FEATURES": llvm_host_features()})):
+        out = tmp_path / f"{label}.npy"
+        env = clean_environment(NUMBA_CACHE_DIR=str(tmp_path / f"cache-{label}"), **given)
+        done = subprocess.run([sys.executable, "-c", KERNEL_SCRIPT, str(out)], env=env,
+                              capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr
+        results.append(np.load(out))
+    assert np.isfinite(results[0][-1]).sum() > 100
+    np.testing.assert_array_equal(results[0], results[1])
