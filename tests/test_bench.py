@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -165,6 +166,19 @@ def test_best_of_warms_up_then_returns_the_shortest_call():
     assert 0 <= best < math.inf
     with pytest.raises(ValueError, match="repeats"):
         best_of(lambda: None, repeats=0)
+
+
+def test_best_of_goes_on_calling_until_the_budget_is_spent():
+    calls = []
+
+    def wait() -> None:
+        calls.append(1)
+        time.sleep(0.002)
+
+    best = best_of(wait, repeats=2, budget_s=0.05)
+    # The warm-up, then calls of at least 2 ms each until 50 ms are spent: at most 26.
+    assert 3 < len(calls) <= 27
+    assert best >= 0.002
 
 
 def test_best_of_one_thread_restores_the_thread_count():

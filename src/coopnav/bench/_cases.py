@@ -72,19 +72,20 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
 
     grid64 = scene.magnetic_map.kernel_grid(np.float64)
     grid32 = scene.magnetic_map.kernel_grid(np.float32)
-    repeats = settings.kernel_repeats
-    kernel_s = best_of(compiled(grid64), repeats)
+    repeats, budget = settings.kernel_repeats, settings.kernel_budget_s
+    kernel_s = best_of(compiled(grid64), repeats, budget)
     expected = numpy_reference(grid64)
     np.testing.assert_allclose(out, expected, rtol=KERNEL_RTOL)
     difference = _max_abs_difference(out, expected)
-    numpy_s = best_of(lambda: numpy_reference(grid64), repeats)
+    numpy_s = best_of(lambda: numpy_reference(grid64), repeats, budget)
     log(f"  kernel {m * n / kernel_s:.3g} updates/s, NumPy {m * n / numpy_s:.3g}")
-    one_thread_s = best_of_one_thread(compiled(grid64), repeats)
+    one_thread_s = best_of_one_thread(compiled(grid64), repeats, budget)
     nodes = node_indices(inputs.px, inputs.py, inputs.rel_xy, grid64.x0_m, grid64.y0_m,
                          grid64.inv_dx, grid64.inv_dy, grid64.values.shape[1])
     flat = grid64.values.ravel()
-    gather_s = best_of(lambda: gather_sum(flat, nodes, grid64.values.shape[1], out), repeats)
-    float32_s = best_of(compiled(grid32), repeats)
+    gather_s = best_of(lambda: gather_sum(flat, nodes, grid64.values.shape[1], out), repeats,
+                       budget)
+    float32_s = best_of(compiled(grid32), repeats, budget)
     float32_difference = _max_abs_difference(out, expected)  # out: the float32 grid's now
     return {
         "kernel_updates_per_s": m * n / kernel_s,
@@ -96,7 +97,7 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
         "kernel_gather_share": gather_s / kernel_s,
         "kernel_float32_updates_per_s": m * n / float32_s,
         "kernel_float32_max_abs_difference": float32_difference,
-        "kernel_settings": {"particles": m, "uavs": n, "repeats": repeats,
+        "kernel_settings": {"particles": m, "uavs": n, "repeats": repeats, "budget_s": budget,
                             "cloud_sigma_xy_m": CLOUD_SIGMA_XY_M, "rtol": KERNEL_RTOL},
     }
 
@@ -127,20 +128,22 @@ def map_interpolation(settings: BenchSettings, log: Log) -> dict[str, Any]:
     def scipy_reference() -> NDArray[np.float64]:
         return np.asarray(ndimage.map_coordinates(grid64.values, index, order=1, mode="nearest"))
 
-    repeats = settings.kernel_repeats
-    kernel_s = best_of(compiled(grid64), repeats)
+    repeats, budget = settings.kernel_repeats, settings.kernel_budget_s
+    kernel_s = best_of(compiled(grid64), repeats, budget)
     difference = _max_abs_difference(out, scipy_reference())
-    scipy_s = best_of(scipy_reference, repeats)
+    scipy_s = best_of(scipy_reference, repeats, budget)
     log(f"  interpolation {count / kernel_s:.3g} points/s, scipy {count / scipy_s:.3g}")
     return {
         "interp_points_per_s": count / kernel_s,
         "scipy_points_per_s": count / scipy_s,
         "interp_speedup": scipy_s / kernel_s,
         "interp_max_abs_difference_nt": difference,
-        "interp_1thread_points_per_s": count / best_of_one_thread(compiled(grid64), repeats),
+        "interp_1thread_points_per_s": count / best_of_one_thread(compiled(grid64), repeats,
+                                                                  budget),
         "interp_float32_points_per_s": count / best_of(
-            compiled(scene.magnetic_map.kernel_grid(np.float32)), repeats),
-        "interp_settings": {"points": count, "repeats": repeats, "sigma_m": INTERP_SIGMA_M},
+            compiled(scene.magnetic_map.kernel_grid(np.float32)), repeats, budget),
+        "interp_settings": {"points": count, "repeats": repeats, "budget_s": budget,
+                            "sigma_m": INTERP_SIGMA_M},
     }
 
 
@@ -220,10 +223,12 @@ def kernel_floor(settings: BenchSettings, log: Log) -> dict[str, Any]:
 
     One filter step's kernels on the trial's particles about UAV 0: the propagation through
     the radio step's odometry samples and the weighing by the readings of N = 16 and of
-    N = 64 UAVs, each the best of ``kernel_repeats``. Figures: each in ms, and their sum
-    times the flight's radio steps (and times 16 filters for per-vehicle), in s.
+    N = 64 UAVs, each the best of ``kernel_repeats`` calls or more (``kernel_budget_s``).
+    Figures: each in ms, and their sum times the flight's radio steps (and times 16 filters
+    for per-vehicle), in s.
     """
     m, repeats = settings.trial_particles, settings.kernel_repeats
+    budget = settings.kernel_budget_s
     rng = np.random.default_rng(SEED)
     dt, samples = odometry_samples()
     speed = np.full(samples, PAPER.trajectory.speed_mean_mps)
@@ -236,8 +241,9 @@ def kernel_floor(settings: BenchSettings, log: Log) -> dict[str, Any]:
     key = np.uint64(SEED)
     propagate_s = best_of(lambda: kernels.propagate(
         px.copy(), py.copy(), heading.copy(), pgamma.copy(), trig.copy(), speed, yaw_rate, dt,
-        key, sigma_v, sigma_yaw_rate, math.radians(PAPER.filter.gamma_sigma_deg), True), repeats)
-    weigh_s = {n: _weigh_time(n, m, rng, repeats) for n in (TRIAL_UAVS, SCALE_UAVS)}
+        key, sigma_v, sigma_yaw_rate, math.radians(PAPER.filter.gamma_sigma_deg), True),
+        repeats, budget)
+    weigh_s = {n: _weigh_time(n, m, rng, repeats, budget) for n in (TRIAL_UAVS, SCALE_UAVS)}
     steps = round(settings.trial_duration_s / radio_step_s())
     tracked_s = steps * (propagate_s + weigh_s[TRIAL_UAVS])
     log(f"  kernels per filter step: propagate {1e3 * propagate_s:.3g} ms, weigh "
@@ -250,11 +256,12 @@ def kernel_floor(settings: BenchSettings, log: Log) -> dict[str, Any]:
         "floor_trial_per_vehicle_s": TRIAL_UAVS * tracked_s,
         "floor_trial_n64_tracked_s": steps * (propagate_s + weigh_s[SCALE_UAVS]),
         "floor_settings": {"particles": m, "odometry_samples": samples, "filter_steps": steps,
-                           "repeats": repeats},
+                           "repeats": repeats, "budget_s": budget},
     }
 
 
-def _weigh_time(n: int, m: int, rng: np.random.Generator, repeats: int) -> float:
+def _weigh_time(n: int, m: int, rng: np.random.Generator, repeats: int, budget_s: float
+                ) -> float:
     """Best time (s) of the weight kernel for ``m`` particles about UAV 0 of a group of ``n``
     on the default map."""
     scene = GroupScene.on_default_map(n)
@@ -262,7 +269,8 @@ def _weigh_time(n: int, m: int, rng: np.random.Generator, repeats: int) -> float
     grid = scene.magnetic_map.kernel_grid()
     out = np.empty(m)
     return best_of(lambda: kernels.log_likelihood(
-        *inputs, grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy, out), repeats)
+        *inputs, grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy, out), repeats,
+        budget_s)
 
 
 class _WeightInputs(NamedTuple):

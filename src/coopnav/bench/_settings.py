@@ -19,8 +19,9 @@ class BenchSettings:
         True for the reduced CI set, whose figures are not judged against the targets.
     kernel_particles, kernel_uavs
         Particles ``M`` and UAVs ``N`` of the weight-kernel measurement.
-    kernel_repeats
-        Timed calls of each kernel measurement; the best one counts.
+    kernel_repeats, kernel_budget_s
+        Least timed calls of each kernel measurement, and the time (s) up to which more
+        are made; the best one counts.
     interp_points
         Points of the map-interpolation measurement.
     filter_particles, filter_steps
@@ -39,6 +40,7 @@ class BenchSettings:
     kernel_particles: int
     kernel_uavs: int
     kernel_repeats: int
+    kernel_budget_s: float
     interp_points: int
     filter_particles: int
     filter_steps: int
@@ -56,6 +58,7 @@ class BenchSettings:
 #: The suite of issue 7: the sizes its targets are set for.
 FULL = BenchSettings(
     quick=False, kernel_particles=10_000, kernel_uavs=16, kernel_repeats=7,
+    kernel_budget_s=1.0,
     interp_points=2_000_000, filter_particles=10_000, filter_steps=100, ekf_uavs=16,
     ekf_steps=200, trial_duration_s=3600.0, trial_particles=10_000, mc_trials=8, mc_uavs=4,
     mc_duration_s=600.0, mc_particles=2000, startup_runs=2,
@@ -63,6 +66,7 @@ FULL = BenchSettings(
 #: ``--quick``: the same measurements, small enough for CI on a busy 2-core machine.
 QUICK = BenchSettings(
     quick=True, kernel_particles=10_000, kernel_uavs=16, kernel_repeats=3,
+    kernel_budget_s=0.05,
     interp_points=200_000, filter_particles=10_000, filter_steps=20, ekf_uavs=16, ekf_steps=50,
     trial_duration_s=60.0, trial_particles=1000, mc_trials=4, mc_uavs=4, mc_duration_s=30.0,
     mc_particles=500, startup_runs=2,

@@ -12,31 +12,43 @@ import numba
 
 #: ``ru_maxrss`` units per MiB: kibibytes on Linux, bytes on macOS (getrusage(2)).
 RSS_UNITS_PER_MB = 1024 * 1024 if sys.platform == "darwin" else 1024
+#: Most timed calls of one :func:`best_of`, whatever its budget.
+MAX_CALLS = 10_000
 
 
-def best_of(func: Callable[[], object], repeats: int) -> float:
-    """Shortest wall time of ``repeats`` calls of ``func``, s, after one untimed warm-up call.
+def best_of(func: Callable[[], object], repeats: int, budget_s: float = 0.0) -> float:
+    """Shortest wall time of ``repeats`` calls of ``func``, s, after one untimed warm-up call;
+    more calls while the timed ones have taken less than ``budget_s`` in all (up to
+    :data:`MAX_CALLS`).
 
     The warm-up leaves numba's compilation (or cache load) and cold caches out; the minimum
-    is the least disturbed call on a shared machine.
+    is the least disturbed call on a shared machine, and a budget gives a call of a fraction
+    of a millisecond hundreds of chances to run undisturbed, where a few calls can all fall
+    in one busy moment of the other core.
     """
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
     func()
     best = float("inf")
-    for _ in range(repeats):
+    spent = 0.0
+    calls = 0
+    while calls < repeats or (spent < budget_s and calls < MAX_CALLS):
         start = time.perf_counter()
         func()
-        best = min(best, time.perf_counter() - start)
+        elapsed = time.perf_counter() - start
+        best = min(best, elapsed)
+        spent += elapsed
+        calls += 1
     return best
 
 
-def best_of_one_thread(func: Callable[[], object], repeats: int) -> float:
+def best_of_one_thread(func: Callable[[], object], repeats: int, budget_s: float = 0.0
+                       ) -> float:
     """:func:`best_of` with numba on one thread; its thread count is restored afterwards."""
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
-        return best_of(func, repeats)
+        return best_of(func, repeats, budget_s)
     finally:
         numba.set_num_threads(threads)
 
