@@ -122,11 +122,13 @@ def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
     processes runs, so the speed-up is that of adding a worker; the third batch shows what
     numba's threads give one process instead. The workers are started and warmed by a batch
     of short flights first (as a study's session keeps them across its cases), so the
-    figures are the throughput of running trials, not of starting processes. The reference:
+    figures are the throughput of running trials, not of starting processes. The batches are
+    flown ``mc_rounds`` times, taking turns, and each one's fastest round counts, so a busy
+    moment of the machine does not decide the ratio. The reference:
     what two processes give on this machine
     (:func:`coopnav.bench._scaling.two_process_scaling`), 2 for two whole cores.
 
-    Figures: trials per second of each, the speed-up of 2 workers, whether the batches'
+    Figures: trials per second of each, the speed-up of 2 workers, whether all the batches'
     per-trial metrics are identical, and the peak RSS of the largest child process (MiB).
 
     Raises
@@ -140,28 +142,17 @@ def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
     warm_up = trial_config(settings.mc_uavs, "tracked", WARM_UP_S, settings.mc_particles)
     threads = numba.get_num_threads()
     rates: dict[str, float] = {}
-    metrics: dict[str, np.ndarray] = {}
-    for label, workers, numba_threads in (("1", 1, 1), ("2", 2, 1), ("threaded", 1, threads)):
-        numba.set_num_threads(numba_threads)
-        try:
-            with (tempfile.TemporaryDirectory(prefix="coopnav-bench-") as tmp,
-                  worker_session(Backend(workers=workers)) as backend):
-                # Every worker started and warm (imports, numba's cache) before the clock.
-                run_batch(warm_up, workers, Path(tmp) / "warm-up", SEED, backend)
-                folder = Path(tmp) / "batch"
-                start = time.perf_counter()
-                run_batch(config, count, folder, SEED, backend)
-                wall_s = time.perf_counter() - start
-                metrics[label] = _trial_metric(folder / "trials.parquet")
-        finally:
-            numba.set_num_threads(threads)
-        rates[label] = count / wall_s
-        log(f"  {count} trials on {workers} worker(s), {numba_threads} numba thread(s) each: "
-            f"{wall_s:.3g} s")
+    metrics: list[np.ndarray] = []
+    for _ in range(settings.mc_rounds):
+        for label, workers, numba_threads in (("1", 1, 1), ("2", 2, 1), ("threaded", 1, threads)):
+            wall_s, metric = _timed_batch(config, warm_up, count, workers, numba_threads)
+            rates[label] = max(rates.get(label, 0.0), count / wall_s)
+            metrics.append(metric)
+            log(f"  {count} trials on {workers} worker(s), {numba_threads} numba thread(s) "
+                f"each: {wall_s:.3g} s")
     machine_scaling = two_process_scaling()
     log(f"  two processes do {machine_scaling:.3g} times the work of one here")
-    identical = all(np.array_equal(metrics["1"], metrics[label], equal_nan=True)
-                    for label in metrics)
+    identical = all(np.array_equal(metrics[0], metric, equal_nan=True) for metric in metrics)
     if not identical:
         log(f"  warning: the batches' {MC_METRIC} differ")
     return {
@@ -175,6 +166,7 @@ def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
         "mc_settings": {"trials": count, "uavs": settings.mc_uavs,
                         "duration_s": settings.mc_duration_s,
                         "particles": settings.mc_particles, "mode": "tracked",
+                        "rounds": settings.mc_rounds,
                         "workers": list(MC_WORKERS), "numba_threads": threads, "seed": SEED},
     }
 
@@ -208,6 +200,27 @@ def startup(settings: BenchSettings, log: Log) -> dict[str, Any]:
         "startup_settings": {"runs": settings.startup_runs,
                              "command": " ".join(["coopnav", *STARTUP_ARGS])},
     }
+
+
+def _timed_batch(config: Config, warm_up: Config, count: int, workers: int,
+                 numba_threads: int) -> tuple[float, np.ndarray]:
+    """Wall time (s) of a batch of ``count`` trials of ``config`` on ``workers`` fresh
+    workers with ``numba_threads`` each, after a warm-up batch, and its per-trial
+    :data:`MC_METRIC`; numba's thread count here is restored afterwards."""
+    threads = numba.get_num_threads()
+    numba.set_num_threads(numba_threads)
+    try:
+        with (tempfile.TemporaryDirectory(prefix="coopnav-bench-") as tmp,
+              worker_session(Backend(workers=workers)) as backend):
+            # Every worker started and warm (imports, numba's cache) before the clock.
+            run_batch(warm_up, workers, Path(tmp) / "warm-up", SEED, backend)
+            folder = Path(tmp) / "batch"
+            start = time.perf_counter()
+            run_batch(config, count, folder, SEED, backend)
+            wall_s = time.perf_counter() - start
+            return wall_s, _trial_metric(folder / "trials.parquet")
+    finally:
+        numba.set_num_threads(threads)
 
 
 def _trial_metric(table_path: Path) -> np.ndarray:

@@ -32,6 +32,9 @@ class BenchSettings:
         Flight time (s) and particles per filter of the single-trial measurements.
     mc_trials, mc_uavs, mc_duration_s, mc_particles
         The Monte Carlo batch flown with 1 and with 2 workers.
+    mc_rounds
+        Times each Monte Carlo batch is flown, the configurations taking turns; the fastest
+        round of each counts.
     startup_runs
         ``coopnav run`` launches; the last one's wall time is the start-up figure.
     """
@@ -52,6 +55,7 @@ class BenchSettings:
     mc_uavs: int
     mc_duration_s: float
     mc_particles: int
+    mc_rounds: int
     startup_runs: int
 
 
@@ -61,7 +65,7 @@ FULL = BenchSettings(
     kernel_budget_s=1.0,
     interp_points=2_000_000, filter_particles=10_000, filter_steps=100, ekf_uavs=16,
     ekf_steps=200, trial_duration_s=3600.0, trial_particles=10_000, mc_trials=8, mc_uavs=4,
-    mc_duration_s=600.0, mc_particles=2000, startup_runs=2,
+    mc_duration_s=600.0, mc_particles=2000, mc_rounds=3, startup_runs=2,
 )
 #: ``--quick``: the same measurements, small enough for CI on a busy 2-core machine.
 QUICK = BenchSettings(
@@ -69,5 +73,5 @@ QUICK = BenchSettings(
     kernel_budget_s=0.05,
     interp_points=200_000, filter_particles=10_000, filter_steps=20, ekf_uavs=16, ekf_steps=50,
     trial_duration_s=60.0, trial_particles=1000, mc_trials=4, mc_uavs=4, mc_duration_s=30.0,
-    mc_particles=500, startup_runs=2,
+    mc_particles=500, mc_rounds=1, startup_runs=2,
 )
