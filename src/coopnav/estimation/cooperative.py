@@ -100,6 +100,9 @@ class CooperativeEstimator:
         self._now = np.array(initial_poses, dtype=np.float64)
         self._down = np.zeros(n, dtype=bool)
         self.filter_poses = np.array(initial_poses, dtype=np.float64)
+        if self.per_vehicle:
+            for i in self.filtering:
+                self.filter_poses[i] = self._pf[i].estimate()[:3]
         self.filter_steps = np.full(n, -1, dtype=np.int64)
 
     def poses(self) -> NDArray[np.float64]:
@@ -137,6 +140,10 @@ class CooperativeEstimator:
                     self._process(i, step, store.dropped_entries(step), latest)
                 self._process(i, newest, latest, latest)
                 self._filter_step[i] = newest
+                if self.per_vehicle:
+                    # Now, while the filter's particles are still in cache.
+                    self.filter_poses[i] = self._pf[i].estimate()[:3]
+                    self.filter_steps[i] = newest
         self._place()
         oldest = min(self._filter_step.values())
         self._odometry.forget_through(oldest)
@@ -198,13 +205,10 @@ class CooperativeEstimator:
                       (step + 1) * self._radio_dt)
 
     def _place(self) -> None:
-        """Filter outputs at each UAV's filter time, then own dead reckoning up to now; a UAV
-        placed by no filter (NaN here) goes on from its current estimate."""
-        if self.per_vehicle:
-            for i in self.filtering:
-                self.filter_poses[i] = self._pf[i].estimate()[:3]
-                self.filter_steps[i] = self._filter_step[i]
-        else:
+        """Filter outputs at each UAV's filter time (per-vehicle: set as each filter ran),
+        then own dead reckoning up to now; a UAV placed by no filter (NaN here) goes on from
+        its current estimate."""
+        if not self.per_vehicle:
             t = self.tracked
             place_group(self._pf[t].estimate(), self._ekf[t].relative_positions(t),
                         np.ascontiguousarray(self._ekf[t].poses[:, 2]), t, self.filter_poses)
