@@ -58,3 +58,42 @@ def filter_inputs(n, latest_uav, latest_speed, latest_yaw_rate, uav, partner, sp
                 sigma[count] = max(range_sigma[i], range_sigma[j])
                 count += 1
     return group_speed, group_yaw_rate, readings, pairs, ranges, sigma
+
+
+@numba.njit(cache=True)
+def usable_readings(rel_xy, readings, sigma):
+    """The magnetic readings a particle filter can weigh by: finite, of a UAV whose relative
+    position is finite, with a sigma > 0.
+
+    Parameters
+    ----------
+    rel_xy
+        ``(N, 2)`` position of every UAV relative to the filtering one, m.
+    readings
+        ``(N,)`` readings, nT.
+    sigma
+        ``(N,)`` their sigmas, nT.
+
+    Returns
+    -------
+    rel_xy, readings, sigma
+        The usable ones, in order, as new contiguous arrays ``(K, 2)``, ``(K,)``, ``(K,)``.
+    """
+    n = readings.size
+    keep = np.empty(n, dtype=np.bool_)
+    for j in range(n):
+        keep[j] = (math.isfinite(readings[j]) and math.isfinite(rel_xy[j, 0])
+                   and math.isfinite(rel_xy[j, 1]) and sigma[j] > 0.0)
+    count = int(keep.sum())
+    used_rel = np.empty((count, 2))
+    used_readings = np.empty(count)
+    used_sigma = np.empty(count)
+    k = 0
+    for j in range(n):
+        if keep[j]:
+            used_rel[k, 0] = rel_xy[j, 0]
+            used_rel[k, 1] = rel_xy[j, 1]
+            used_readings[k] = readings[j]
+            used_sigma[k] = sigma[j]
+            k += 1
+    return used_rel, used_readings, used_sigma

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopnav.estimation import kernels
+from coopnav.estimation._filter_inputs import usable_readings
 from coopnav.estimation.resampling import RESAMPLERS, normalize_log_weights_in_place
 
 if TYPE_CHECKING:
@@ -220,7 +221,7 @@ class MagneticParticleFilter:
         if speed.size != yaw_rate.size or speed.size == 0:
             raise ValueError(f"need as many speeds as yaw rates (>= 1), got {speed.size} and "
                              f"{yaw_rate.size}")
-        key = self._rng.integers(2**64, dtype=np.uint64)
+        key = np.uint64(self._rng.bit_generator.random_raw())
         scale = self.settings.process_noise_scale
         x, y, heading, gamma = self._state[:4]
         kernels.propagate(x, y, heading, gamma, self._state[_TRIG], speed, yaw_rate,
@@ -249,13 +250,15 @@ class MagneticParticleFilter:
         """
         rel = np.asarray(rel_xy, dtype=np.float64).reshape(-1, 2)
         readings = np.asarray(readings_nt, dtype=np.float64).ravel()
-        sigma = np.broadcast_to(np.asarray(sigma_mag_nt, dtype=np.float64), readings.shape)
+        sigma = np.asarray(sigma_mag_nt, dtype=np.float64)
+        if sigma.shape != readings.shape:
+            sigma = np.ascontiguousarray(np.broadcast_to(sigma, readings.shape))
         if rel.shape[0] != readings.size:
             raise ValueError(f"{rel.shape[0]} relative positions for {readings.size} readings")
-        used = np.isfinite(readings) & np.isfinite(rel).all(axis=1) & (sigma > 0)
-        if not used.any():
+        rel, readings, sigma = usable_readings(rel, readings, sigma)
+        if not readings.size:
             return
-        likelihood_sigma = self.settings.likelihood_sigma_scale * sigma[used]
+        likelihood_sigma = self.settings.likelihood_sigma_scale * sigma
         x, y = self._state[:2]
         cos_gamma, sin_gamma = self._state[_TRIG][2:]
         grid = self._grid
@@ -264,11 +267,11 @@ class MagneticParticleFilter:
         if self.settings.likelihood == "student-t":
             nu = self.settings.likelihood_dof
             kernels.log_likelihood_student_t(
-                x, y, cos_gamma, sin_gamma, np.ascontiguousarray(rel[used]), readings[used],
-                1.0 / (nu * likelihood_sigma**2), 0.5 * (nu + 1.0), *grid_args)
+                x, y, cos_gamma, sin_gamma, rel, readings, 1.0 / (nu * likelihood_sigma**2),
+                0.5 * (nu + 1.0), *grid_args)
         else:
-            kernels.log_likelihood(x, y, cos_gamma, sin_gamma, np.ascontiguousarray(rel[used]),
-                                   readings[used], 0.5 / likelihood_sigma**2, *grid_args)
+            kernels.log_likelihood(x, y, cos_gamma, sin_gamma, rel, readings,
+                                   0.5 / likelihood_sigma**2, *grid_args)
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights
         # stay for a re-spread, which resamples by them.
         log_w = np.add(self._log_w, self._log_likelihood, out=self._log_likelihood)
