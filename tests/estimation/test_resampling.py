@@ -12,7 +12,6 @@ from coopnav.estimation.resampling import (
     effective_sample_size,
     multinomial,
     normalize_log_weights,
-    normalize_log_weights_in_place,
     residual,
     stratified,
     systematic,
@@ -162,29 +161,3 @@ def test_normalize_log_weights_without_a_finite_value_is_uniform_and_minus_inf()
     weights, log_normalizer = normalize_log_weights(np.array([-np.inf, np.nan, -np.inf]))
     np.testing.assert_array_equal(weights, np.full(3, 1 / 3))
     assert log_normalizer == -np.inf
-
-
-@pytest.mark.parametrize("spread", [1e-3, 5.0, 800.0])
-def test_normalize_log_weights_in_place_matches_the_two_functions(spread):
-    rng = np.random.default_rng(int(spread * 1000))
-    log_w = -1e5 - rng.uniform(0, spread, 10_000)
-    log_w[rng.integers(0, 10_000, 300)] = -np.inf
-    weights, log_normalizer = normalize_log_weights(log_w)
-    in_place, out = log_w.copy(), np.empty_like(log_w)
-    got_normalizer, ess = normalize_log_weights_in_place(in_place, out)
-    np.testing.assert_allclose(out, weights, rtol=1e-13, atol=0)
-    assert got_normalizer == pytest.approx(log_normalizer, rel=1e-15)
-    assert ess == pytest.approx(effective_sample_size(weights), rel=1e-12)
-    # The normalized log-weights, finite where the weight underflows to 0.
-    np.testing.assert_allclose(in_place, log_w - log_normalizer, rtol=1e-15, atol=0)
-
-
-def test_normalize_log_weights_in_place_without_a_finite_value_leaves_the_log_weights():
-    for log_w, expected in (([-np.inf, -np.inf], -np.inf), ([0.0, np.nan], None),
-                            ([np.inf, 0.0], np.inf)):
-        log_w = np.array(log_w)
-        before = log_w.copy()
-        log_normalizer, ess = normalize_log_weights_in_place(log_w, np.empty(2))
-        assert np.isnan(log_normalizer) if expected is None else log_normalizer == expected
-        assert ess == 0.0
-        np.testing.assert_array_equal(log_w, before)

@@ -24,7 +24,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopnav.estimation import kernels
 from coopnav.estimation._filter_inputs import usable_readings
-from coopnav.estimation.resampling import RESAMPLERS, normalize_log_weights_in_place
+from coopnav.estimation._normalize import normalize_in_place
+from coopnav.estimation.resampling import RESAMPLERS
 
 if TYPE_CHECKING:
     from coopnav.config import FilterConfig
@@ -198,6 +199,9 @@ class MagneticParticleFilter:
         self._log_w = np.full(m, -math.log(m))
         self._weights = np.full(m, 1.0 / m)
         self._ess = float(m)
+        # The weighted means of the state rows, from the last update until the particles
+        # move (None: to be computed).
+        self._means: NDArray[np.float64] | None = None
 
     # -- the filter steps --------------------------------------------------------------------
 
@@ -222,6 +226,7 @@ class MagneticParticleFilter:
             raise ValueError(f"need as many speeds as yaw rates (>= 1), got {speed.size} and "
                              f"{yaw_rate.size}")
         key = np.uint64(self._rng.bit_generator.random_raw())
+        self._means = None
         scale = self.settings.process_noise_scale
         x, y, heading, gamma = self._state[:4]
         kernels.propagate(x, y, heading, gamma, self._state[_TRIG], speed, yaw_rate,
@@ -276,7 +281,8 @@ class MagneticParticleFilter:
         # stay for a re-spread, which resamples by them.
         log_w = np.add(self._log_w, self._log_likelihood, out=self._log_likelihood)
         weights = np.empty_like(log_w)
-        log_normalizer, ess = normalize_log_weights_in_place(log_w, weights)
+        means = np.empty(self._state.shape[0])
+        log_normalizer, ess = normalize_in_place(log_w, weights, self._state, means)
         if not math.isfinite(log_normalizer):
             self._respread(time_s, "no-likelihood")
             return
@@ -286,6 +292,7 @@ class MagneticParticleFilter:
         self._log_w, self._log_likelihood = log_w, self._log_w
         self._weights = weights
         self._ess = ess
+        self._means = means
         if ess < self.settings.resample_threshold * self.settings.n_particles:
             self._resample_by_weight()
             if self.settings.jitter_m > 0:
@@ -298,9 +305,10 @@ class MagneticParticleFilter:
 
         Angles are circular means, in (-pi, pi].
         """
-        means = self._state @ self._weights
-        cos_h, sin_h, cos_g, sin_g = means[_TRIG]
-        mean = means[: self.n_states]
+        if self._means is None:
+            self._means = self._state @ self._weights
+        cos_h, sin_h, cos_g, sin_g = self._means[_TRIG]
+        mean = self._means[: self.n_states].copy()
         mean[2] = math.atan2(sin_h, cos_h)
         if self.n_states > 3:
             mean[3] = math.atan2(sin_g, cos_g)
@@ -361,6 +369,7 @@ class MagneticParticleFilter:
         self._log_w.fill(-math.log(m))
         self._weights.fill(1.0 / m)
         self._ess = float(m)
+        self._means = None
 
     def _respread(self, time_s: float, kind: str) -> None:
         """Redraw the positions about the last estimate with an inflated spread.

@@ -14,7 +14,6 @@ are kept below 1.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
@@ -54,41 +53,6 @@ def normalize_log_weights(
     total = float(weights.sum())
     weights /= total
     return weights, peak + float(np.log(total))
-
-
-def normalize_log_weights_in_place(log_weights: NDArray[np.float64],
-                                   weights: NDArray[np.float64]) -> tuple[float, float]:
-    """:func:`normalize_log_weights` and :func:`effective_sample_size` in a filter's buffers.
-
-    Parameters
-    ----------
-    log_weights
-        ``(M,)`` unnormalized log-weights, ``-inf`` for weight zero; normalized in place
-        (``log(weights)``) when the log normalizer is finite, unchanged otherwise.
-    weights
-        ``(M,)`` output: the normalized weights when the log normalizer is finite, undefined
-        otherwise.
-
-    Returns
-    -------
-    log_normalizer
-        ``log(sum(exp(log_weights)))``: ``-inf`` when no log-weight is finite (NaN when one
-        is NaN, ``+inf`` when one is).
-    ess
-        Effective sample size of the weights; 0 when the log normalizer is not finite.
-    """
-    peak = float(log_weights.max())
-    if not math.isfinite(peak):
-        return peak, 0.0
-    np.subtract(log_weights, peak, out=weights)
-    np.exp(weights, out=weights)
-    total = float(weights.sum())
-    # Kish's (sum w)^2 / sum w^2 before the division, which does not change it.
-    ess = total * total / float(np.dot(weights, weights))
-    weights /= total
-    log_normalizer = peak + math.log(total)
-    np.subtract(log_weights, log_normalizer, out=log_weights)
-    return log_normalizer, ess
 
 
 def effective_sample_size(weights: NDArray[np.float64]) -> float:

@@ -1,0 +1,157 @@
+"""A filter update's weights in one compiled call: normalization, ESS and the weighted means.
+
+NumPy's version (the maximum, ``exp``, two sums, two divisions, then a matrix-vector product
+for the estimate) makes seven passes over the particles and as many calls. Here the
+particles are cut into fixed blocks that threads share; each block's sums are kept apart and
+added in block order, so the result does not depend on the number of threads. Within a block
+the sums are vectorized (numba's ``fastmath`` reassociation, in :func:`block_sums` only), so
+their last bits depend on the CPU's vector width, as NumPy's own sums do.
+
+``exp`` is Cephes' (Moshier, 1989, "Methods and programs for mathematical functions", the
+library's ``exp.c``): a Pade form on ``|r| <= ln(2) / 2`` and the power of two built from its
+bits, in a loop the compiler vectorizes (a call of the C library's cannot be); a weight below
+``exp(MIN_LOG)`` of the largest is 0. The functions use numba's NumPy error model: its Python
+one checks every division for a zero divisor, and the branch keeps loops from vectorizing.
+Loops index block views from 0, so numba adds no negative-index wraparound to them either.
+"""
+
+import math
+
+import numba
+import numpy as np
+
+# The kernels' blocks (a power of two, for block_max): numba's static schedule then gives a
+# thread the particles it has just moved and weighed, still in its core's cache.
+from coopnav.estimation.kernels import BLOCK
+
+#: Cephes' ``exp`` for ``x <= 0``: ``1 / ln 2``, ``ln 2`` in two parts (the first of 21
+#: bits), the Pade coefficients of ``exp(r) = 1 + 2 r P(r^2) / (Q(r^2) - r P(r^2))``, highest
+#: power first, and ``MINLOG = ln(2**-1022)``, below which the result is taken as 0.
+LOG2_E = 1.4426950408889634073599
+LN2_HIGH = 6.93145751953125e-1
+LN2_LOW = 1.42860682030941723212e-6
+EXP_P = (1.26177193074810590878e-4, 3.02994407707441961300e-2, 9.99999999999999999910e-1)
+EXP_Q = (3.00198505138664455042e-6, 2.52448340349684104192e-3, 2.27265548208155028766e-1,
+         2.00000000000000000009e0)
+MIN_LOG = -7.08396418532264106224e2
+#: The IEEE double's exponent bias and the position of its exponent bits.
+EXPONENT_BIAS = 1023
+MANTISSA_BITS = 52
+
+
+@numba.njit(error_model="numpy", cache=True)
+def block_max(values):
+    """The largest of ``values`` (at most :data:`BLOCK` long), NaN if one is NaN, ``-inf``
+    if there are none: halving, each step a loop the compiler vectorizes."""
+    terms = np.full(BLOCK, -math.inf)
+    terms[:values.size] = values
+    half = BLOCK // 2
+    while half > 0:
+        for q in range(half):
+            a = terms[q]
+            b = terms[q + half]
+            terms[q] = a if (a > b or a != a) else b
+        half //= 2
+    return terms[0]
+
+
+@numba.njit(error_model="numpy", cache=True)
+def block_exp(log_w, peak, out):
+    """``exp(log_w - peak)`` into ``out``, for ``log_w <= peak``; within two ulps of the C
+    library's, 0 below :data:`MIN_LOG`."""
+    p0, p1, p2 = EXP_P
+    q0, q1, q2, q3 = EXP_Q
+    powers = np.empty(log_w.size, dtype=np.int64)
+    for q in range(log_w.size):
+        value = log_w[q] - peak
+        low = value < MIN_LOG
+        value = 0.0 if low else value
+        n = math.floor(value * LOG2_E + 0.5)
+        r = (value - n * LN2_HIGH) - n * LN2_LOW
+        rr = r * r
+        p = r * ((p0 * rr + p1) * rr + p2)
+        out[q] = 0.0 if low else 1.0 + 2.0 * p / ((((q0 * rr + q1) * rr + q2) * rr + q3) - p)
+        powers[q] = (np.int64(n) + EXPONENT_BIAS) << MANTISSA_BITS
+    scale = powers.view(np.float64)
+    for q in range(log_w.size):
+        out[q] *= scale[q]
+
+
+@numba.njit(fastmath={"reassoc", "nsz"}, cache=True)
+def block_sums(w, state, start, out):
+    """``out = [sum w, sum w^2, sum w state[0, start:], ...]`` over the block ``w``."""
+    total = 0.0
+    squares = 0.0
+    for q in range(w.size):
+        total += w[q]
+        squares += w[q] * w[q]
+    out[0] = total
+    out[1] = squares
+    for r in range(state.shape[0]):
+        row = state[r, start:start + w.size]
+        moment = 0.0
+        for q in range(w.size):
+            moment += w[q] * row[q]
+        out[2 + r] = moment
+
+
+@numba.njit(parallel=True, error_model="numpy", cache=True)
+def normalize_in_place(log_w, weights, state, means):
+    """Normalize log-weights in place; return ``(log_normalizer, ess)``.
+
+    Parameters
+    ----------
+    log_w
+        ``(M,)`` unnormalized log-weights, ``-inf`` for weight zero; ``log`` of the weights
+        after the call when the log normalizer is finite, unchanged otherwise.
+    weights
+        ``(M,)`` output: the normalized weights when the log normalizer is finite,
+        undefined otherwise.
+    state
+        ``(R, M)`` particle state, one row per component.
+    means
+        ``(R,)`` output: the weighted mean of each row of ``state`` when the log normalizer
+        is finite, undefined otherwise.
+
+    Returns
+    -------
+    log_normalizer
+        ``log(sum(exp(log_w)))``: ``-inf`` when no log-weight is finite, NaN when one is
+        NaN, ``+inf`` when one is.
+    ess
+        Kish's effective sample size ``(sum w)^2 / sum w^2``; 0 when the log normalizer is
+        not finite.
+    """
+    m = log_w.size
+    rows = state.shape[0]
+    blocks = (m + BLOCK - 1) // BLOCK
+    peaks = np.empty(blocks)
+    for b in numba.prange(blocks):
+        peaks[b] = block_max(log_w[b * BLOCK:(b + 1) * BLOCK])
+    peak = -math.inf
+    for b in range(blocks):
+        peak = peaks[b] if (peaks[b] > peak or peaks[b] != peaks[b]) else peak
+    if not math.isfinite(peak):
+        return peak, 0.0
+    sums = np.empty((blocks, 2 + rows))
+    for b in numba.prange(blocks):
+        start = b * BLOCK
+        block_w = weights[start:start + BLOCK]
+        block_exp(log_w[start:start + BLOCK], peak, block_w)
+        block_sums(block_w, state, start, sums[b])
+    totals = np.zeros(2 + rows)
+    for b in range(blocks):
+        for c in range(2 + rows):
+            totals[c] += sums[b, c]
+    total = totals[0]
+    log_normalizer = peak + math.log(total)
+    scale = 1.0 / total
+    for b in numba.prange(blocks):
+        block_w = weights[b * BLOCK:(b + 1) * BLOCK]
+        block_log_w = log_w[b * BLOCK:(b + 1) * BLOCK]
+        for q in range(block_w.size):
+            block_w[q] *= scale
+            block_log_w[q] -= log_normalizer
+    for r in range(rows):
+        means[r] = totals[2 + r] * scale
+    return log_normalizer, total * total / totals[1]
