@@ -32,9 +32,13 @@ def test_matches_numpy(m, spread):
     if not np.isfinite(log_w).any():
         log_w[0] = -1e5
     state = rng.normal(100.0, 30.0, (8, m))
+    # A prior and an update; the expected figures are those of their sum.
+    prior = np.where(np.isfinite(log_w), rng.uniform(-50.0, 0.0, m), 0.0)
+    update = log_w - prior
+    log_w = prior + update
     weights, log_normalizer = normalize_log_weights(log_w)
-    got_log_w, got_weights, means = log_w.copy(), np.empty(m), np.empty(8)
-    got_normalizer, ess = normalize_in_place(got_log_w, got_weights, state, means)
+    got_log_w, got_weights, means = update.copy(), np.empty(m), np.empty(8)
+    got_normalizer, ess = normalize_in_place(prior, got_log_w, got_weights, state, means)
     # Weights below exp(MIN_LOG) of the largest are 0 here, tiny subnormals in NumPy.
     np.testing.assert_allclose(got_weights, weights, rtol=1e-13, atol=1e-300)
     assert got_normalizer == pytest.approx(log_normalizer, rel=1e-15)
@@ -49,7 +53,7 @@ def test_uniform_log_weights_give_m_and_the_plain_mean():
     m = 5000
     state = np.random.default_rng(4).normal(size=(3, m))
     log_w, weights, means = np.full(m, -3.0), np.empty(m), np.empty(3)
-    log_normalizer, ess = normalize_in_place(log_w, weights, state, means)
+    log_normalizer, ess = normalize_in_place(np.zeros(m), log_w, weights, state, means)
     assert ess == pytest.approx(m, rel=1e-12)
     assert log_normalizer == pytest.approx(-3.0 + math.log(m), rel=1e-14)
     np.testing.assert_allclose(weights, 1.0 / m, rtol=1e-13)
@@ -64,7 +68,8 @@ def test_uniform_log_weights_give_m_and_the_plain_mean():
 def test_without_a_finite_normalizer_the_log_weights_stay(log_w, expected):
     log_w = np.array(log_w)
     before = log_w.copy()
-    log_normalizer, ess = normalize_in_place(log_w, np.empty(2), np.zeros((2, 2)), np.empty(2))
+    log_normalizer, ess = normalize_in_place(np.zeros(2), log_w, np.empty(2), np.zeros((2, 2)),
+                                             np.empty(2))
     assert np.isnan(log_normalizer) if expected is None else log_normalizer == expected
     assert ess == 0.0
     np.testing.assert_array_equal(log_w, before)
@@ -73,7 +78,7 @@ def test_without_a_finite_normalizer_the_log_weights_stay(log_w, expected):
 def test_nan_in_a_later_block_is_found():
     log_w = np.zeros(3 * BLOCK + 5)
     log_w[2 * BLOCK + 3] = np.nan
-    log_normalizer, ess = normalize_in_place(log_w, np.empty(log_w.size),
+    log_normalizer, ess = normalize_in_place(np.zeros(log_w.size), log_w, np.empty(log_w.size),
                                              np.zeros((1, log_w.size)), np.empty(1))
     assert math.isnan(log_normalizer) and ess == 0.0
 
@@ -89,7 +94,7 @@ def test_same_numbers_on_one_and_on_all_threads():
         for count in (1, threads):
             numba.set_num_threads(count)
             out = log_w.copy(), np.empty(m), np.empty(8)
-            results.append((normalize_in_place(*out[:2], state, out[2]), *out))
+            results.append((normalize_in_place(np.zeros(m), *out[:2], state, out[2]), *out))
     finally:
         numba.set_num_threads(threads)
     (first, *arrays_1), (second, *arrays_n) = results

@@ -1,7 +1,8 @@
 """A filter update's weights in one compiled call: normalization, ESS and the weighted means.
 
-NumPy's version (the maximum, ``exp``, two sums, two divisions, then a matrix-vector product
-for the estimate) makes seven passes over the particles and as many calls. Here the
+NumPy's version (the sum with the prior, the maximum, ``exp``, two sums, two divisions, then
+a matrix-vector product for the estimate) makes eight passes over the particles and as many
+calls. Here the
 particles are cut into fixed blocks that threads share; each block's sums are kept apart and
 added in block order, so the result does not depend on the number of threads. Within a block
 the sums are vectorized (numba's ``fastmath`` reassociation, in :func:`block_sums` only), so
@@ -20,8 +21,8 @@ import math
 import numba
 import numpy as np
 
-# The kernels' blocks (a power of two, for block_max): numba's static schedule then gives a
-# thread the particles it has just moved and weighed, still in its core's cache.
+# The kernels' blocks (a power of two, for add_block_max): numba's static schedule then gives
+# a thread the particles it has just moved and weighed, still in its core's cache.
 from coopnav.estimation.kernels import BLOCK
 
 #: Cephes' ``exp`` for ``x <= 0``: ``1 / ln 2``, ``ln 2`` in two parts (the first of 21
@@ -40,11 +41,14 @@ MANTISSA_BITS = 52
 
 
 @numba.njit(error_model="numpy", cache=True)
-def block_max(values):
-    """The largest of ``values`` (at most :data:`BLOCK` long), NaN if one is NaN, ``-inf``
-    if there are none: halving, each step a loop the compiler vectorizes."""
+def add_block_max(values, increments):
+    """Add ``increments`` to ``values`` (at most :data:`BLOCK` long) and return the largest
+    sum, NaN if one is NaN, ``-inf`` if there are none: halving, each step a loop the
+    compiler vectorizes."""
     terms = np.full(BLOCK, -math.inf)
-    terms[:values.size] = values
+    for q in range(values.size):
+        values[q] += increments[q]
+        terms[q] = values[q]
     half = BLOCK // 2
     while half > 0:
         for q in range(half):
@@ -96,14 +100,18 @@ def block_sums(w, state, start, out):
 
 
 @numba.njit(parallel=True, error_model="numpy", cache=True)
-def normalize_in_place(log_w, weights, state, means):
-    """Normalize log-weights in place; return ``(log_normalizer, ess)``.
+def normalize_in_place(log_prior, log_w, weights, state, means):
+    """Add the prior log-weights to the update's and normalize the sum in place; return
+    ``(log_normalizer, ess)``.
 
     Parameters
     ----------
+    log_prior
+        ``(M,)`` log-weights before the update.
     log_w
-        ``(M,)`` unnormalized log-weights, ``-inf`` for weight zero; ``log`` of the weights
-        after the call when the log normalizer is finite, unchanged otherwise.
+        ``(M,)`` the update's log-likelihoods, ``-inf`` for weight zero; after the call, the
+        new log-weights: ``log`` of the weights when the log normalizer is finite, else the
+        sum unnormalized.
     weights
         ``(M,)`` output: the normalized weights when the log normalizer is finite,
         undefined otherwise.
@@ -116,7 +124,7 @@ def normalize_in_place(log_w, weights, state, means):
     Returns
     -------
     log_normalizer
-        ``log(sum(exp(log_w)))``: ``-inf`` when no log-weight is finite, NaN when one is
+        ``log(sum(exp(log_prior + log_w)))``: ``-inf`` when no log-weight is finite, NaN when one is
         NaN, ``+inf`` when one is.
     ess
         Kish's effective sample size ``(sum w)^2 / sum w^2``; 0 when the log normalizer is
@@ -127,7 +135,8 @@ def normalize_in_place(log_w, weights, state, means):
     blocks = (m + BLOCK - 1) // BLOCK
     peaks = np.empty(blocks)
     for b in numba.prange(blocks):
-        peaks[b] = block_max(log_w[b * BLOCK:(b + 1) * BLOCK])
+        peaks[b] = add_block_max(log_w[b * BLOCK:(b + 1) * BLOCK],
+                                 log_prior[b * BLOCK:(b + 1) * BLOCK])
     peak = -math.inf
     for b in range(blocks):
         peak = peaks[b] if (peaks[b] > peak or peaks[b] != peaks[b]) else peak

@@ -279,10 +279,11 @@ class MagneticParticleFilter:
                                    0.5 / likelihood_sigma**2, *grid_args)
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights
         # stay for a re-spread, which resamples by them.
-        log_w = np.add(self._log_w, self._log_likelihood, out=self._log_likelihood)
+        log_w = self._log_likelihood
         weights = np.empty_like(log_w)
         means = np.empty(self._state.shape[0])
-        log_normalizer, ess = normalize_in_place(log_w, weights, self._state, means)
+        log_normalizer, ess = normalize_in_place(self._log_w, log_w, weights, self._state,
+                                                 means)
         if not math.isfinite(log_normalizer):
             self._respread(time_s, "no-likelihood")
             return
