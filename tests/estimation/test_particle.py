@@ -307,35 +307,3 @@ def test_settings_from_config_and_validation():
         replace(s, resampling="bootstrap")
     with pytest.raises(ValueError, match="resample_threshold"):
         replace(s, resample_threshold=0.0)
-
-
-@pytest.mark.parametrize("likelihood", ["gaussian", "student-t"])
-@pytest.mark.parametrize("with_gamma", [True, False])
-def test_step_is_predict_then_update(field_map, likelihood, with_gamma):
-    # The one compiled call gives the numbers of the two calls, bit for bit, through
-    # resampling, a step without a usable reading and readings far off the map's.
-    filters = [MagneticParticleFilter(field_map, settings(particles=700, likelihood=likelihood,
-                                                          jitter_m=0.3),
-                                      np.array([5000.0, 5000.0, 0.0]), 30.0, 0.01,
-                                      np.random.default_rng(21), with_gamma=with_gamma)
-               for _ in range(2)]
-    rel = np.array([[0.0, 0.0], [15.0, 1000.0], [np.nan, np.nan], [-20.0, 2000.0]])
-    odometry = ([SPEED_MPS] * 2, [0.0, 1e-3], DT_ODOMETRY_S, SIGMA_V_MPS, SIGMA_YAW_RATE_RPS)
-    for k in range(12):
-        truth = 5100.0 + 10.0 * k
-        readings = field_map.interpolate(truth + np.nan_to_num(rel[:, 0]),
-                                         5000.0 + np.nan_to_num(rel[:, 1]))
-        readings += 3000.0 if k in (4, 5) else 0.0
-        if k == 7:
-            readings[:] = np.nan
-        first, second = filters
-        first.predict(*odometry)
-        first.update(rel, readings, SIGMA_MAG_NT, 0.2 * k)
-        second.step(*odometry, rel, readings, SIGMA_MAG_NT, 0.2 * k)
-        np.testing.assert_array_equal(first.particles, second.particles)
-        np.testing.assert_array_equal(first.weights, second.weights)
-        np.testing.assert_array_equal(first.estimate(), second.estimate())
-        assert first.ess == second.ess
-    assert first.events == second.events
-    # The Gaussian collapses on the offset readings; the Student-t's tails take them.
-    assert bool(first.events) == (likelihood == "gaussian")

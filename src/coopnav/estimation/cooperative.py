@@ -195,18 +195,14 @@ class CooperativeEstimator:
             held["partner"], held["speed_mps"], held["yaw_rate_rps"], held["range_m"],
             held["magnetic_nt"], self._range_sigma)
         ekf.predict(group_speed, group_yaw_rate, self._radio_dt, self._state_noise)
+        speed, yaw_rate = self._odometry.at(step)
+        pf.predict(speed[:, uav], yaw_rate[:, uav], self._odometry_dt,
+                   self._sensors.sigma_v_mps[uav], self._sensors.sigma_yaw_rate_rps[uav])
         if pairs.size:
             ekf.update_ranges(pairs, ranges, sigma)
-        # The particle filter's prediction does not depend on the EKF, so it goes with its
-        # update, in one call.
-        speed, yaw_rate = self._odometry.at(step)
-        odometry = (speed[:, uav], yaw_rate[:, uav], self._odometry_dt,
-                    self._sensors.sigma_v_mps[uav], self._sensors.sigma_yaw_rate_rps[uav])
         if np.isfinite(readings).any():
-            pf.step(*odometry, ekf.relative_positions(uav), readings, self._sensors.sigma_mag_nt,
-                    (step + 1) * self._radio_dt)
-        else:
-            pf.predict(*odometry)
+            pf.update(ekf.relative_positions(uav), readings, self._sensors.sigma_mag_nt,
+                      (step + 1) * self._radio_dt)
 
     def _place(self) -> None:
         """Filter outputs at each UAV's filter time (per-vehicle: set as each filter ran),

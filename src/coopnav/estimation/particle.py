@@ -24,7 +24,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from coopnav.estimation import kernels
 from coopnav.estimation._filter_inputs import usable_readings
-from coopnav.estimation._filter_step import predict_and_weigh
 from coopnav.estimation._normalize import normalize_in_place
 from coopnav.estimation.resampling import RESAMPLERS
 
@@ -54,12 +53,6 @@ _STATE_NAMES = ("x", "y", "heading", "gamma")
 _ANGLES = (2, 3)
 #: Rows of the particle array holding cos heading, sin heading, cos gamma and sin gamma.
 _TRIG = slice(4, 8)
-
-
-#: The propagation kernel's arguments after the particles: speeds, yaw rates, dt, the noise
-#: key, the sigmas of speed, yaw rate and gamma, and whether gamma is stepped.
-_Motion = tuple[NDArray[np.float64], NDArray[np.float64], float, np.uint64, float, float, float,
-                bool]
 
 
 class FilterEvent(NamedTuple):
@@ -187,8 +180,6 @@ class MagneticParticleFilter:
         self._grid = magnetic_map.kernel_grid(grid_dtype)
         self._rng = rng
         self._resample = RESAMPLERS[settings.resampling]
-        self._student_t = settings.likelihood == "student-t"
-        self._half_nu_plus_one = 0.5 * (settings.likelihood_dof + 1.0)
         m = settings.n_particles
         # A filter of a handful of particles may rightly put most weight on one of them.
         self._collapse_ess = min(COLLAPSED_ESS, 0.5 * m)
@@ -229,9 +220,19 @@ class MagneticParticleFilter:
             The odometry's noise sigmas; each particle's own speed and yaw rate get
             ``process_noise_scale`` times them.
         """
-        motion = self._motion(speed_mps, yaw_rate_rps, dt_s, sigma_v_mps, sigma_yaw_rate_rps)
+        speed = np.ascontiguousarray(speed_mps, dtype=np.float64).ravel()
+        yaw_rate = np.ascontiguousarray(yaw_rate_rps, dtype=np.float64).ravel()
+        if speed.size != yaw_rate.size or speed.size == 0:
+            raise ValueError(f"need as many speeds as yaw rates (>= 1), got {speed.size} and "
+                             f"{yaw_rate.size}")
+        key = np.uint64(self._rng.bit_generator.random_raw())
+        self._means = None
+        scale = self.settings.process_noise_scale
         x, y, heading, gamma = self._state[:4]
-        kernels.propagate(x, y, heading, gamma, self._state[_TRIG], *motion)
+        kernels.propagate(x, y, heading, gamma, self._state[_TRIG], speed, yaw_rate,
+                          float(dt_s), key,
+                          scale * sigma_v_mps, scale * sigma_yaw_rate_rps,
+                          self.settings.gamma_sigma_rad, self.with_gamma)
 
     def update(self, rel_xy: ArrayLike, readings_nt: ArrayLike, sigma_mag_nt: ArrayLike,
                time_s: float) -> None:
@@ -252,44 +253,51 @@ class MagneticParticleFilter:
         time_s
             Time of the readings, s (recorded with any :class:`FilterEvent`).
         """
-        weighed = self._usable(rel_xy, readings_nt, sigma_mag_nt)
-        if weighed is None:
+        rel = np.asarray(rel_xy, dtype=np.float64).reshape(-1, 2)
+        readings = np.asarray(readings_nt, dtype=np.float64).ravel()
+        sigma = np.asarray(sigma_mag_nt, dtype=np.float64)
+        if sigma.shape != readings.shape:
+            sigma = np.ascontiguousarray(np.broadcast_to(sigma, readings.shape))
+        if rel.shape[0] != readings.size:
+            raise ValueError(f"{rel.shape[0]} relative positions for {readings.size} readings")
+        rel, readings, sigma = usable_readings(rel, readings, sigma)
+        if not readings.size:
             return
-        rel, readings, coefficient = weighed
+        likelihood_sigma = self.settings.likelihood_sigma_scale * sigma
         x, y = self._state[:2]
         cos_gamma, sin_gamma = self._state[_TRIG][2:]
         grid = self._grid
         grid_args = (grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy,
                      self._log_likelihood)
-        if self._student_t:
-            kernels.log_likelihood_student_t(x, y, cos_gamma, sin_gamma, rel, readings,
-                                             coefficient, self._half_nu_plus_one, *grid_args)
+        if self.settings.likelihood == "student-t":
+            nu = self.settings.likelihood_dof
+            kernels.log_likelihood_student_t(
+                x, y, cos_gamma, sin_gamma, rel, readings, 1.0 / (nu * likelihood_sigma**2),
+                0.5 * (nu + 1.0), *grid_args)
         else:
-            kernels.log_likelihood(x, y, cos_gamma, sin_gamma, rel, readings, coefficient,
-                                   *grid_args)
-        weights, means = np.empty_like(self._log_w), np.empty(self._state.shape[0])
-        log_normalizer, ess = normalize_in_place(self._log_w, self._log_likelihood, weights,
-                                                 self._state, means)
-        self._take_weights(log_normalizer, ess, weights, means, time_s)
-
-    def step(self, speed_mps: ArrayLike, yaw_rate_rps: ArrayLike, dt_s: float,
-             sigma_v_mps: float, sigma_yaw_rate_rps: float, rel_xy: ArrayLike,
-             readings_nt: ArrayLike, sigma_mag_nt: ArrayLike, time_s: float) -> None:
-        """:meth:`predict` with the first five arguments, then :meth:`update` with the rest:
-        the same numbers, in one compiled call
-        (:func:`coopnav.estimation._filter_step.predict_and_weigh`)."""
-        weighed = self._usable(rel_xy, readings_nt, sigma_mag_nt)
-        if weighed is None:
-            self.predict(speed_mps, yaw_rate_rps, dt_s, sigma_v_mps, sigma_yaw_rate_rps)
+            kernels.log_likelihood(x, y, cos_gamma, sin_gamma, rel, readings,
+                                   0.5 / likelihood_sigma**2, *grid_args)
+        # The likelihood's buffer takes the new log-weights; the old ones and the old weights
+        # stay for a re-spread, which resamples by them.
+        log_w = self._log_likelihood
+        weights = np.empty_like(log_w)
+        means = np.empty(self._state.shape[0])
+        log_normalizer, ess = normalize_in_place(self._log_w, log_w, weights, self._state,
+                                                 means)
+        if not math.isfinite(log_normalizer):
+            self._respread(time_s, "no-likelihood")
             return
-        motion = self._motion(speed_mps, yaw_rate_rps, dt_s, sigma_v_mps, sigma_yaw_rate_rps)
-        grid = self._grid
-        weights, means = np.empty_like(self._log_w), np.empty(self._state.shape[0])
-        log_normalizer, ess = predict_and_weigh(
-            self._state, *motion, *weighed, self._half_nu_plus_one, self._student_t,
-            grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy, self._log_w,
-            self._log_likelihood, weights, means)
-        self._take_weights(log_normalizer, ess, weights, means, time_s)
+        if ess < self._collapse_ess:
+            self._respread(time_s, "collapse")
+            return
+        self._log_w, self._log_likelihood = log_w, self._log_w
+        self._weights = weights
+        self._ess = ess
+        self._means = means
+        if ess < self.settings.resample_threshold * self.settings.n_particles:
+            self._resample_by_weight()
+            if self.settings.jitter_m > 0:
+                self._state[:2] += self.settings.jitter_m * self._standard_normals(2)
 
     # -- results -----------------------------------------------------------------------------
 
@@ -345,61 +353,6 @@ class MagneticParticleFilter:
         return _STATE_NAMES[: self.n_states]
 
     # -- internals ---------------------------------------------------------------------------
-
-    def _motion(self, speed_mps: ArrayLike, yaw_rate_rps: ArrayLike, dt_s: float,
-                sigma_v_mps: float, sigma_yaw_rate_rps: float) -> _Motion:
-        """The propagation kernel's arguments after the particles, with this step's noise key
-        drawn; the particles are about to move, so the weighted means are dropped."""
-        speed = np.ascontiguousarray(speed_mps, dtype=np.float64).ravel()
-        yaw_rate = np.ascontiguousarray(yaw_rate_rps, dtype=np.float64).ravel()
-        if speed.size != yaw_rate.size or speed.size == 0:
-            raise ValueError(f"need as many speeds as yaw rates (>= 1), got {speed.size} and "
-                             f"{yaw_rate.size}")
-        key = np.uint64(self._rng.bit_generator.random_raw())
-        self._means = None
-        scale = self.settings.process_noise_scale
-        return (speed, yaw_rate, float(dt_s), key, scale * sigma_v_mps,
-                scale * sigma_yaw_rate_rps, self.settings.gamma_sigma_rad, self.with_gamma)
-
-    def _usable(self, rel_xy: ArrayLike, readings_nt: ArrayLike, sigma_mag_nt: ArrayLike
-                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
-        """The usable readings (:func:`usable_readings`), their relative positions and the
-        likelihood's coefficients (``1 / (2 sigma^2)``, Student-t ``1 / (nu sigma^2)``);
-        ``None`` when no reading is usable."""
-        rel = np.asarray(rel_xy, dtype=np.float64).reshape(-1, 2)
-        readings = np.asarray(readings_nt, dtype=np.float64).ravel()
-        sigma = np.asarray(sigma_mag_nt, dtype=np.float64)
-        if sigma.shape != readings.shape:
-            sigma = np.ascontiguousarray(np.broadcast_to(sigma, readings.shape))
-        if rel.shape[0] != readings.size:
-            raise ValueError(f"{rel.shape[0]} relative positions for {readings.size} readings")
-        rel, readings, sigma = usable_readings(rel, readings, sigma)
-        if not readings.size:
-            return None
-        variance = (self.settings.likelihood_sigma_scale * sigma) ** 2
-        if self._student_t:
-            return rel, readings, 1.0 / (self.settings.likelihood_dof * variance)
-        return rel, readings, 0.5 / variance
-
-    def _take_weights(self, log_normalizer: float, ess: float, weights: NDArray[np.float64],
-                      means: NDArray[np.float64], time_s: float) -> None:
-        """Keep an update's normalized weights (the likelihood's buffer holds the new
-        log-weights), or re-spread when they carry no information; resample when ESS is low.
-        The old log-weights and weights stay for a re-spread, which resamples by them."""
-        if not math.isfinite(log_normalizer):
-            self._respread(time_s, "no-likelihood")
-            return
-        if ess < self._collapse_ess:
-            self._respread(time_s, "collapse")
-            return
-        self._log_w, self._log_likelihood = self._log_likelihood, self._log_w
-        self._weights = weights
-        self._ess = ess
-        self._means = means
-        if ess < self.settings.resample_threshold * self.settings.n_particles:
-            self._resample_by_weight()
-            if self.settings.jitter_m > 0:
-                self._state[:2] += self.settings.jitter_m * self._standard_normals(2)
 
     def _standard_normals(self, rows: int) -> NDArray[np.float64]:
         """``(rows, M)`` fresh standard normals in a reused buffer."""
