@@ -36,7 +36,12 @@ readings = rng.normal(0.0, 50.0, 7)
 out = np.empty(m)
 kernels.log_likelihood(x, y, trig[2], trig[3], rel, readings, np.full(7, 0.02), values,
                        0.0, 0.0, 0.1, 0.1, out)
-np.save(sys.argv[1], np.vstack([x, y, heading, gamma, trig, out]))
+from coopnav.estimation._normalize import normalize_in_place
+state = np.vstack([x, y, heading, gamma, trig])
+weights, means = np.empty(m), np.empty(8)
+log_w = np.where(np.isfinite(out), out, -np.inf)
+figures = normalize_in_place(np.log(rng.uniform(0.1, 1.0, m)), log_w, weights, state, means)
+np.save(sys.argv[1], np.concatenate([state.ravel(), out, log_w, weights, means, figures]))
 """
 
 
@@ -107,7 +112,7 @@ def test_numba_compiles_for_the_features_set():
     assert done.stdout.split()[-1] == "True"
 
 
-def test_kernels_bit_identical_at_both_vector_widths(tmp_path):
+def test_kernels_and_weights_bit_identical_at_both_vector_widths(tmp_path):
     if "+avx512f" not in llvm_host_features().split(","):
         pytest.skip("this host has no AVX-512: there is one vector width only")
     results = []
@@ -118,5 +123,6 @@ def test_kernels_bit_identical_at_both_vector_widths(tmp_path):
                               capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, done.stderr
         results.append(np.load(out))
-    assert np.isfinite(results[0][-1]).sum() > 100
+    log_likelihood = results[0][8 * 3001:9 * 3001]
+    assert np.isfinite(log_likelihood).sum() > 100 and np.isfinite(results[0][-2:]).all()
     np.testing.assert_array_equal(results[0], results[1])

@@ -43,11 +43,11 @@ def set_vector_width(environ: MutableMapping[str, str], host_features: Callable[
 
     LLVM's tuning for such CPUs prefers 256-bit vectors, and numba compiles for the host
     with it. The kernels' loops (a particle in each lane) run 13-26 % faster at 512 bits on
-    the development machine (``coopnav bench --only floor``). The propagation and weight
-    kernels give bit-identical results at either width: none of their loops reduces across
-    lanes, and numba contracts no multiply-add without fastmath. The weights' vectorized
-    sums (:mod:`coopnav.estimation._normalize`) differ in their last bits, as NumPy's own
-    sums do between CPUs.
+    the development machine (``coopnav bench --only floor``), with bit-identical results:
+    no loop reduces across lanes (the weights' sums take one fixed order,
+    :mod:`coopnav.estimation._normalize`), and numba contracts no multiply-add without
+    fastmath. The width may differ between processes (numba fixes its target when first
+    imported), and the numbers must not.
 
     ``NUMBA_CPU_FEATURES`` becomes the host's features (``host_features()``, LLVM's
     comma-separated list) with ``-prefer-256-bit`` added, and :data:`OWN_FEATURES` records

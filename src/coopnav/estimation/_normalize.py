@@ -4,9 +4,10 @@ NumPy's version (the sum with the prior, the maximum, ``exp``, two sums, two div
 a matrix-vector product for the estimate) makes eight passes over the particles and as many
 calls. Here the
 particles are cut into fixed blocks that threads share; each block's sums are kept apart and
-added in block order, so the result does not depend on the number of threads. Within a block
-the sums are vectorized (numba's ``fastmath`` reassociation, in :func:`block_sums` only), so
-their last bits depend on the CPU's vector width, as NumPy's own sums do.
+added in block order, and within a block every sum is taken in one fixed order
+(:func:`fold_sum`), so the result depends neither on the number of threads nor on the CPU's
+vector width: a parent process and its workers may compile for different widths (numba
+fixes its target when it is first imported, which may be before coopnav sets it).
 
 ``exp`` is Cephes' (Moshier, 1989, "Methods and programs for mathematical functions", the
 library's ``exp.c``): a Pade form on ``|r| <= ln(2) / 2`` and the power of two built from its
@@ -35,6 +36,8 @@ EXP_P = (1.26177193074810590878e-4, 3.02994407707441961300e-2, 9.999999999999999
 EXP_Q = (3.00198505138664455042e-6, 2.52448340349684104192e-3, 2.27265548208155028766e-1,
          2.00000000000000000009e0)
 MIN_LOG = -7.08396418532264106224e2
+#: Lanes of :func:`fold_sum`'s partial sums (a power of two dividing :data:`BLOCK`).
+FOLD = 64
 #: The IEEE double's exponent bias and the position of its exponent bits.
 EXPONENT_BIAS = 1023
 MANTISSA_BITS = 52
@@ -81,22 +84,44 @@ def block_exp(log_w, peak, out):
         out[q] *= scale[q]
 
 
-@numba.njit(fastmath={"reassoc", "nsz"}, cache=True)
+@numba.njit(error_model="numpy", cache=True)
+def fold_sum(terms, size, partial):
+    """Sum of ``terms[:size]`` (``terms`` :data:`BLOCK` long, overwritten) in a fixed order:
+    the chunks of :data:`FOLD` added lane by lane into ``partial``, one chunk after the other,
+    then the lanes added pairwise. No loop carries a sum from one step to the next, so the
+    compiler vectorizes them all, and the result is the same at any vector width."""
+    terms[size:] = 0.0
+    partial[:] = terms[:FOLD]
+    for c in range(1, BLOCK // FOLD):
+        chunk = terms[c * FOLD:(c + 1) * FOLD]
+        for lane in range(FOLD):
+            partial[lane] += chunk[lane]
+    half = FOLD // 2
+    while half > 0:
+        for lane in range(half):
+            partial[lane] += partial[lane + half]
+        half //= 2
+    return partial[0]
+
+
+@numba.njit(error_model="numpy", cache=True)
 def block_sums(w, state, start, out):
-    """``out = [sum w, sum w^2, sum w state[0, start:], ...]`` over the block ``w``."""
-    total = 0.0
-    squares = 0.0
-    for q in range(w.size):
-        total += w[q]
-        squares += w[q] * w[q]
-    out[0] = total
-    out[1] = squares
+    """``out = [sum w, sum w^2, sum w state[0, start:], ...]`` over the block ``w``, each
+    by :func:`fold_sum`."""
+    size = w.size
+    terms = np.empty(BLOCK)
+    partial = np.empty(FOLD)
+    for q in range(size):
+        terms[q] = w[q]
+    out[0] = fold_sum(terms, size, partial)
+    for q in range(size):
+        terms[q] = w[q] * w[q]
+    out[1] = fold_sum(terms, size, partial)
     for r in range(state.shape[0]):
-        row = state[r, start:start + w.size]
-        moment = 0.0
-        for q in range(w.size):
-            moment += w[q] * row[q]
-        out[2 + r] = moment
+        row = state[r, start:start + size]
+        for q in range(size):
+            terms[q] = w[q] * row[q]
+        out[2 + r] = fold_sum(terms, size, partial)
 
 
 @numba.njit(parallel=True, error_model="numpy", cache=True)
