@@ -122,9 +122,10 @@ def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
     processes runs, so the speed-up is that of adding a worker; the third batch shows what
     numba's threads give one process instead. The workers are started and warmed by a batch
     of short flights first (as a study's session keeps them across its cases), so the
-    figures are the throughput of running trials, not of starting processes. The batches are
-    flown ``mc_rounds`` times, taking turns, and each one's fastest round counts, so a busy
-    moment of the machine does not decide the ratio. The reference:
+    figures are the throughput of running trials, not of starting processes. The batches on 1
+    and 2 workers are flown ``mc_rounds`` times, taking turns, and each one's fastest round
+    counts: a neighbour's burst on the other core slows 2 workers more than 1, and one round
+    could otherwise decide the ratio. The reference:
     what two processes give on this machine
     (:func:`coopnav.bench._scaling.two_process_scaling`), 2 for two whole cores.
 
@@ -143,13 +144,13 @@ def monte_carlo(settings: BenchSettings, log: Log) -> dict[str, Any]:
     threads = numba.get_num_threads()
     rates: dict[str, float] = {}
     metrics: list[np.ndarray] = []
-    for _ in range(settings.mc_rounds):
-        for label, workers, numba_threads in (("1", 1, 1), ("2", 2, 1), ("threaded", 1, threads)):
-            wall_s, metric = _timed_batch(config, warm_up, count, workers, numba_threads)
-            rates[label] = max(rates.get(label, 0.0), count / wall_s)
-            metrics.append(metric)
-            log(f"  {count} trials on {workers} worker(s), {numba_threads} numba thread(s) "
-                f"each: {wall_s:.3g} s")
+    batches = [("1", 1, 1), ("2", 2, 1)] * settings.mc_rounds + [("threaded", 1, threads)]
+    for label, workers, numba_threads in batches:
+        wall_s, metric = _timed_batch(config, warm_up, count, workers, numba_threads)
+        rates[label] = max(rates.get(label, 0.0), count / wall_s)
+        metrics.append(metric)
+        log(f"  {count} trials on {workers} worker(s), {numba_threads} numba thread(s) each: "
+            f"{wall_s:.3g} s")
     machine_scaling = two_process_scaling()
     log(f"  two processes do {machine_scaling:.3g} times the work of one here")
     identical = all(np.array_equal(metrics[0], metric, equal_nan=True) for metric in metrics)

@@ -33,7 +33,7 @@ class BenchSettings:
     mc_trials, mc_uavs, mc_duration_s, mc_particles
         The Monte Carlo batch flown with 1 and with 2 workers.
     mc_rounds
-        Times each Monte Carlo batch is flown, the configurations taking turns; the fastest
+        Times the 1- and 2-worker Monte Carlo batches are flown, taking turns; the fastest
         round of each counts.
     startup_runs
         ``coopnav run`` launches; the last one's wall time is the start-up figure.
@@ -65,7 +65,7 @@ FULL = BenchSettings(
     kernel_budget_s=1.0,
     interp_points=2_000_000, filter_particles=10_000, filter_steps=100, ekf_uavs=16,
     ekf_steps=200, trial_duration_s=3600.0, trial_particles=10_000, mc_trials=8, mc_uavs=4,
-    mc_duration_s=600.0, mc_particles=2000, mc_rounds=3, startup_runs=2,
+    mc_duration_s=600.0, mc_particles=2000, mc_rounds=5, startup_runs=2,
 )
 #: ``--quick``: the same measurements, small enough for CI on a busy 2-core machine.
 QUICK = BenchSettings(
