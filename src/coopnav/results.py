@@ -105,7 +105,8 @@ def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: Magn
             written.append(plots.save_figure(figure, out_dir / "particles.png"))
     if record.config.output.animate and record.snapshots:
         written.append(plots.animate_flight(navigation_map, record.snapshots,
-                                      record.config.scenario.tracked_uav, out_dir / "flight.gif"))
+                                            record.config.scenario.tracked_uav,
+                                            out_dir / "flight.gif"))
     return written
 
 

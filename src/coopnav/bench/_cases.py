@@ -63,8 +63,7 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
     out = np.empty(m)
 
     def compiled(grid: KernelGrid) -> Callable[[], None]:
-        return lambda: kernels.log_likelihood(*inputs, grid.values, grid.x0_m, grid.y0_m,
-                                              grid.inv_dx, grid.inv_dy, out)
+        return inputs.weigh(grid, out)
 
     def numpy_reference(grid: KernelGrid) -> NDArray[np.float64]:
         return reference.log_likelihood(*inputs, grid.values, grid.x0_m, grid.y0_m,
@@ -267,10 +266,7 @@ def _weigh_time(n: int, m: int, rng: np.random.Generator, repeats: int, budget_s
     scene = GroupScene.on_default_map(n)
     inputs = _WeightInputs.about_uav_0(scene, m, rng)
     grid = scene.magnetic_map.kernel_grid()
-    out = np.empty(m)
-    return best_of(lambda: kernels.log_likelihood(
-        *inputs, grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy, out), repeats,
-        budget_s)
+    return best_of(inputs.weigh(grid, np.empty(m)), repeats, budget_s)
 
 
 class _WeightInputs(NamedTuple):
@@ -292,6 +288,11 @@ class _WeightInputs(NamedTuple):
         readings = scene.readings(rng)
         return cls(px, py, np.cos(gamma), np.sin(gamma), np.ascontiguousarray(scene.rel_xy_m),
                    readings, np.full(scene.n_uavs, 0.5 / PAPER.sensors.sigma_mag_nt**2))
+
+    def weigh(self, grid: KernelGrid, out: NDArray[np.float64]) -> Callable[[], None]:
+        """A call of the weight kernel on these inputs and ``grid``, into ``out``."""
+        return lambda: kernels.log_likelihood(*self, grid.values, grid.x0_m, grid.y0_m,
+                                              grid.inv_dx, grid.inv_dy, out)
 
 
 def _max_abs_difference(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:

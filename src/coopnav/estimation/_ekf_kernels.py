@@ -13,11 +13,7 @@ import math
 import numba
 import numpy as np
 
-
-@numba.njit(cache=True)
-def wrap(angle):
-    """An angle wrapped into [-pi, pi), as :func:`coopnav.vehicles.wrap_angle`."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+from coopnav.vehicles._controller import wrap_one
 
 
 @numba.njit(cache=True)
@@ -53,7 +49,7 @@ def predict(x, P, speed, yaw_rate, dt, odometry_variance, state_noise):
         f1[a] = step_x
         x[3 * a] += step_x
         x[3 * a + 1] += step_y
-        x[3 * a + 2] = wrap(heading)
+        x[3 * a + 2] = wrap_one(heading)
         if state_noise.shape[0]:
             q[a] = state_noise[a]
         else:
@@ -145,7 +141,7 @@ def update_ranges(x, P, first, second, z, variance, min_range, gate_threshold):
     K = np.dot(HP.T, np.linalg.inv(S))
     x += np.dot(K, innovation)
     for a in range(m // 3):
-        x[3 * a + 2] = wrap(x[3 * a + 2])
+        x[3 * a + 2] = wrap_one(x[3 * a + 2])
     L = np.dot(K, 0.5 * S) - HP.T
     X = np.dot(L, np.ascontiguousarray(K.T))
     for row in range(m):
