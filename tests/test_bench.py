@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import types
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +31,7 @@ from coopnav.bench import (
     parse_parts,
     peak_rss_mb,
 )
+from coopnav.bench._breakdown import HOUR_S, timed_calls
 from coopnav.bench._gather import gather_sum, node_indices
 from coopnav.bench._machine import cpu_model
 from coopnav.bench._scene import PAPER
@@ -47,7 +49,10 @@ FIGURES = (
     "interp_speedup", "gather_terms_per_s", "kernel_gather_share", "floor_propagate_ms",
     "floor_weigh_ms", "floor_weigh_n64_ms", "floor_trial_tracked_s", "floor_trial_per_vehicle_s",
     "floor_trial_n64_tracked_s", "trial_loop_s", "mc_trials_per_s_threaded",
-    "machine_two_process_scaling",
+    "machine_two_process_scaling", "breakdown_wall_s_per_h", "breakdown_propagate_s_per_h",
+    "breakdown_weigh_s_per_h", "breakdown_normalize_s_per_h", "breakdown_ekf_s_per_h",
+    "breakdown_rest_s_per_h", "breakdown_propagate_median_us", "breakdown_weigh_median_us",
+    "breakdown_normalize_median_us", "breakdown_ekf_median_us",
 )
 MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "numba_threads",
            "numba_version", "numpy_version", "python_version", "omp_wait_policy",
@@ -106,6 +111,56 @@ def test_quick_floor_is_the_kernels_times_the_filter_steps(quick_run):
     assert data["floor_trial_per_vehicle_s"] == pytest.approx(16 * data["floor_trial_tracked_s"])
     n64_ms = data["floor_propagate_ms"] + data["floor_weigh_n64_ms"]
     assert data["floor_trial_n64_tracked_s"] == pytest.approx(steps * n64_ms / 1e3, rel=1e-12)
+
+
+def test_quick_breakdown_parts_and_rest_add_up_to_the_flight(quick_run):
+    data, _ = quick_run
+    settings = data["breakdown_settings"]
+    assert settings["duration_s"] == QUICK.breakdown_duration_s
+    assert settings["mode"] == "per-vehicle" and settings["uavs"] == 16
+    parts = ("propagate", "weigh", "normalize", "ekf")
+    total = sum(data[f"breakdown_{part}_s_per_h"] for part in parts)
+    assert total + data["breakdown_rest_s_per_h"] == pytest.approx(
+        data["breakdown_wall_s_per_h"], rel=1e-9)
+    calls = settings["calls"]
+    # Every filter step propagates; a step with readings also weighs and normalizes once;
+    # every step predicts the EKF, and one with ranges updates it as well. The 16 filters run
+    # a few radio steps behind (the packets' lag), so they take fewer steps than the flight.
+    steps = round(QUICK.breakdown_duration_s * PAPER.sensors.range_rate_hz)
+    assert 0.8 * 16 * steps <= calls["propagate"] <= 16 * steps
+    assert calls["normalize"] == calls["weigh"] <= calls["propagate"]
+    assert calls["propagate"] <= calls["ekf"] <= 2 * calls["propagate"]
+    for part in parts:
+        per_call_s = data[f"breakdown_{part}_median_us"] * 1e-6
+        # The median call, times the calls, against the part's total (scaled to the hour):
+        # the same order of magnitude.
+        scaled = per_call_s * calls[part] * HOUR_S / settings["duration_s"]
+        assert 0.2 < scaled / data[f"breakdown_{part}_s_per_h"] < 5.0, part
+
+
+def _host() -> types.ModuleType:
+    """A stand-in module with one function, ``work``, called through its attribute."""
+    host = types.ModuleType("host")
+    host.work = lambda x: 2.0 * x  # type: ignore[attr-defined]
+    return host
+
+
+def test_timed_calls_times_each_call_and_puts_the_function_back():
+    host = _host()
+    original = host.work
+    with timed_calls({"work": ((host, "work"),)}) as times:
+        assert host.work is not original
+        assert [host.work(1.0), host.work(2.5)] == [2.0, 5.0]
+    assert host.work is original
+    assert len(times["work"]) == 2 and all(t >= 0.0 for t in times["work"])
+
+
+def test_timed_calls_puts_the_function_back_after_an_error():
+    host = _host()
+    original = host.work
+    with pytest.raises(ZeroDivisionError), timed_calls({"work": ((host, "work"),)}):
+        host.work(1.0 / 0.0)
+    assert host.work is original
 
 
 def test_gather_sums_the_four_nodes_about_each_predicted_position():

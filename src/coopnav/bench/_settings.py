@@ -37,6 +37,8 @@ class BenchSettings:
         round of each counts.
     startup_runs
         ``coopnav run`` launches; the last one's wall time is the start-up figure.
+    breakdown_duration_s
+        Flight time (s) of the per-vehicle trial whose compiled calls are timed.
     """
 
     quick: bool
@@ -57,6 +59,7 @@ class BenchSettings:
     mc_particles: int
     mc_rounds: int
     startup_runs: int
+    breakdown_duration_s: float
 
 
 #: The suite of issue 7: the sizes its targets are set for.
@@ -66,6 +69,7 @@ FULL = BenchSettings(
     interp_points=2_000_000, filter_particles=10_000, filter_steps=100, ekf_uavs=16,
     ekf_steps=200, trial_duration_s=3600.0, trial_particles=10_000, mc_trials=8, mc_uavs=4,
     mc_duration_s=600.0, mc_particles=2000, mc_rounds=5, startup_runs=2,
+    breakdown_duration_s=300.0,
 )
 #: ``--quick``: the same measurements, small enough for CI on a busy 2-core machine.
 QUICK = BenchSettings(
@@ -73,5 +77,5 @@ QUICK = BenchSettings(
     kernel_budget_s=0.05,
     interp_points=200_000, filter_particles=10_000, filter_steps=20, ekf_uavs=16, ekf_steps=50,
     trial_duration_s=60.0, trial_particles=1000, mc_trials=4, mc_uavs=4, mc_duration_s=30.0,
-    mc_particles=500, mc_rounds=1, startup_runs=2,
+    mc_particles=500, mc_rounds=1, startup_runs=2, breakdown_duration_s=10.0,
 )
