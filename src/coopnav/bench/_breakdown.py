@@ -18,12 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from coopnav.bench._flights import TRIAL_UAVS, WARM_UP_S, trial_config
+from coopnav.bench._flights import TRIAL_UAVS, warmed_trial
 from coopnav.bench._scene import SEED
 from coopnav.bench._settings import BenchSettings, Log
 from coopnav.estimation import _ekf_kernels, kernels, particle
 from coopnav.simulation import run_trial
-from coopnav.world import load_navigation_map
 
 #: The compiled calls timed, by part: the module attribute each is called through.
 TIMED: dict[str, tuple[tuple[ModuleType, str], ...]] = {
@@ -79,27 +78,22 @@ def trial_breakdown(settings: BenchSettings, log: Log) -> dict[str, Any]:
     """
     duration_s = settings.breakdown_duration_s
     particles = settings.trial_particles
-    config = trial_config(TRIAL_UAVS, "per-vehicle", duration_s, particles)
-    navigation_map = load_navigation_map(config.map)
-    run_trial(trial_config(TRIAL_UAVS, "per-vehicle", WARM_UP_S, particles), SEED,
-              navigation_map)
+    config, navigation_map = warmed_trial(TRIAL_UAVS, "per-vehicle", duration_s, particles)
     log(f"  per-vehicle flight of {duration_s:g} s, calls timed")
     with timed_calls(TIMED) as times:
         start = time.perf_counter()
         run_trial(config, SEED, navigation_map)
         wall_s = time.perf_counter() - start
     scale = HOUR_S / duration_s
+    totals = {part: scale * sum(calls) for part, calls in times.items()}
+    rest = scale * wall_s - sum(totals.values())
     figures: dict[str, Any] = {"breakdown_wall_s_per_h": scale * wall_s}
-    parts_s = 0.0
     for part, calls in times.items():
-        figures[f"breakdown_{part}_s_per_h"] = scale * sum(calls)
+        figures[f"breakdown_{part}_s_per_h"] = totals[part]
         figures[f"breakdown_{part}_median_us"] = 1e6 * float(np.median(calls)) if calls else 0.0
-        parts_s += sum(calls)
-    figures["breakdown_rest_s_per_h"] = scale * (wall_s - parts_s)
-    log("  per hour: " + ", ".join(f"{part} {scale * sum(calls):.3g} s"
-                                  for part, calls in times.items())
-        + f", rest {figures['breakdown_rest_s_per_h']:.3g} s of "
-          f"{figures['breakdown_wall_s_per_h']:.3g} s")
+    figures["breakdown_rest_s_per_h"] = rest
+    log("  per hour: " + ", ".join(f"{part} {total:.3g} s" for part, total in totals.items())
+        + f", rest {rest:.3g} s of {scale * wall_s:.3g} s")
     figures["breakdown_settings"] = {
         "duration_s": duration_s, "particles": particles, "uavs": TRIAL_UAVS,
         "mode": "per-vehicle", "seed": SEED,

@@ -24,6 +24,7 @@ from coopnav.bench._scene import SEED
 from coopnav.bench._settings import BenchSettings, Log
 from coopnav.bench._timing import peak_rss_mb
 from coopnav.config import Config, resolve_config
+from coopnav.maps import MagneticMap
 from coopnav.montecarlo import Backend, run_batch, worker_session
 from coopnav.simulation import run_trial
 from coopnav.world import load_navigation_map
@@ -76,12 +77,20 @@ def progress_lines(label: str, log: Log) -> Callable[[int, int], None]:
     return progress
 
 
+def warmed_trial(n_uavs: int, mode: str, duration_s: float, particles: int
+                 ) -> tuple[Config, MagneticMap]:
+    """The config of a trial (:func:`trial_config`) and its navigation map, after an untimed
+    :data:`WARM_UP_S` flight of the same kind."""
+    config = trial_config(n_uavs, mode, duration_s, particles)
+    navigation_map = load_navigation_map(config.map)
+    run_trial(trial_config(n_uavs, mode, WARM_UP_S, particles), SEED, navigation_map)
+    return config, navigation_map
+
+
 def timed_trial(n_uavs: int, mode: str, settings: BenchSettings, log: Log) -> float:
     """Wall time of one trial, s, after an untimed :data:`WARM_UP_S` flight of the same kind."""
     particles = settings.trial_particles
-    config = trial_config(n_uavs, mode, settings.trial_duration_s, particles)
-    navigation_map = load_navigation_map(config.map)
-    run_trial(trial_config(n_uavs, mode, WARM_UP_S, particles), SEED, navigation_map)
+    config, navigation_map = warmed_trial(n_uavs, mode, settings.trial_duration_s, particles)
     label = f"trial N={n_uavs} {mode}"
     log(f"  {label}: {settings.trial_duration_s:g} s flight, {particles} particles")
     start = time.perf_counter()
