@@ -198,6 +198,8 @@ class MagneticParticleFilter:
         self._log_likelihood = np.empty(m)
         self._log_w = np.full(m, -math.log(m))
         self._weights = np.full(m, 1.0 / m)
+        # An update's new weights go here; the old ones stay for a re-spread until it succeeds.
+        self._spare_weights = np.empty(m)
         self._ess = float(m)
         # The weighted means of the state rows, from the last update until the particles
         # move (None: to be computed).
@@ -280,7 +282,7 @@ class MagneticParticleFilter:
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights
         # stay for a re-spread, which resamples by them.
         log_w = self._log_likelihood
-        weights = np.empty_like(log_w)
+        weights = self._spare_weights
         means = np.empty(self._state.shape[0])
         log_normalizer, ess = normalize_in_place(self._log_w, log_w, weights, self._state,
                                                  means)
@@ -291,7 +293,7 @@ class MagneticParticleFilter:
             self._respread(time_s, "collapse")
             return
         self._log_w, self._log_likelihood = log_w, self._log_w
-        self._weights = weights
+        self._weights, self._spare_weights = weights, self._weights
         self._ess = ess
         self._means = means
         if ess < self.settings.resample_threshold * self.settings.n_particles:
