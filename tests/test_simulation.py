@@ -16,7 +16,7 @@ from coopnav.estimation import DeadReckoning, motion_model
 from coopnav.maps import synthetic_map
 from coopnav.metrics import distance_errors_m, position_errors_m, summarize
 from coopnav.seeding import stream
-from coopnav.simulation import TrialRecord, run_trial
+from coopnav.simulation import TrialRecord, run_trial, silence_timeout_steps
 from coopnav.vehicles import advance, steering, wrap_angle, yaw_rate
 from coopnav.world import build_world, with_error_field
 
@@ -61,6 +61,25 @@ def arrays_of(record: TrialRecord) -> dict[str, np.ndarray]:
 
 
 # -- seeding ------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("timeout_s", "steps"), [
+    (5e-324, 1), (1e-9, 1), (0.2, 1), (0.2 + 1e-12, 1), (0.3, 2), (10.0, 50)])
+def test_silence_timeout_is_whole_radio_steps_rounded_up_and_at_least_one(timeout_s, steps):
+    config = config_of(f"comms.silence_timeout_s={timeout_s!r}")
+    assert silence_timeout_steps(config, 0.2) == steps
+
+
+def test_a_silence_timeout_under_a_radio_step_flies_as_one_step(nav_map):
+    """A positive timeout far under a radio step (here the least positive double) is valid
+    config; it flies exactly as a timeout of one step does."""
+    loss = "faults.uav_loss=[{uav=1, time_s=5}]"
+    tiny = run_trial(config_of("comms.silence_timeout_s=5e-324", loss, duration_s=20.0), 3,
+                     nav_map)
+    one_step = run_trial(config_of("comms.silence_timeout_s=0.2", loss, duration_s=20.0), 3,
+                         nav_map)
+    for key, value in arrays_of(tiny).items():
+        np.testing.assert_array_equal(value, arrays_of(one_step)[key], err_msg=key)
 
 
 def test_same_seed_same_record_different_seed_different(nav_map):

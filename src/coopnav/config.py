@@ -159,7 +159,7 @@ class CommsConfig(Section):
     loss_probability: float = Field(0.0, ge=0, lt=1, description="per-link, per-step failure")
     silence_timeout_s: float = Field(
         10.0, gt=0, le=1e6, description="a UAV not heard from for this long is taken for lost "
-        "and left out of the group for good, s")
+        "and left out of the group for good, s (rounded up to whole radio steps, at least one)")
 
     @model_validator(mode="after")
     def _custom_needs_matchings(self) -> CommsConfig:

@@ -154,8 +154,7 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
                            outages=outage_steps(config, radio_dt),
                            losses=[(loss.uav, first_radio_step_at(config, loss.time_s, radio_dt))
                                    for loss in config.faults.uav_loss],
-                           silence_timeout_steps=math.ceil(
-                               config.comms.silence_timeout_s / radio_dt - 1e-9))
+                           silence_timeout_steps=silence_timeout_steps(config, radio_dt))
 
     start = np.column_stack([lanes.start_xy_m, np.zeros(n)])
     truth = start.copy()
@@ -231,6 +230,12 @@ def outage_steps(config: Config, radio_dt_s: float) -> list[tuple[int, int, list
     return [(first_radio_step_at(config, outage.start_s, radio_dt_s),
              first_radio_step_at(config, outage.end_s, radio_dt_s), outage.uavs)
             for outage in config.faults.link_outages]
+
+
+def silence_timeout_steps(config: Config, radio_dt_s: float) -> int:
+    """``comms.silence_timeout_s`` in radio steps, rounded up: at least one step, however
+    short the timeout."""
+    return max(1, math.ceil(config.comms.silence_timeout_s / radio_dt_s - 1e-9))
 
 
 def first_radio_step_at(config: Config, time_s: float, radio_dt_s: float) -> int:
