@@ -16,6 +16,7 @@ from coopnav.estimation.ekf import (
     INITIAL_SIGMA_HEADING_RAD,
     INITIAL_SIGMA_XY_M,
     RangingEKF,
+    authors_state_noise,
     motion_jacobians,
     range_jacobian,
 )
@@ -448,3 +449,45 @@ def test_ranges_to_a_dropped_uav_are_skipped_and_counted():
         ekf.drop(1)
     with pytest.raises(ValueError, match="UAV 1 is not in the filter"):
         ekf.relative_positions(1)
+
+
+@pytest.mark.parametrize("dropped", [(), (1,), (0, 3)])
+@pytest.mark.parametrize("authors_noise", [False, True])
+def test_predict_and_update_is_predict_then_update_bit_for_bit(dropped, authors_noise):
+    """The cooperative estimator's one-call step gives the numbers and counts of the two
+    calls, with members dropped (pairs to them left out), the authors' state noise, and the
+    gate rejecting outliers."""
+    rng = np.random.default_rng(11)
+    n = 5
+    poses = lane_poses(n) + rng.normal(0, 5, (n, 3))
+    one = RangingEKF(poses, 0.3, 1e-3, gate_probability=0.999)
+    one.P = random_covariance(3 * n, rng)
+    for uav in dropped:
+        one.drop(uav)
+    two = one.copy()
+    state_noise = authors_state_noise(np.full(n, 0.3), np.full(n, 1e-3), DT_S) if (
+        authors_noise) else None
+    pairs = np.array([[0, 1], [2, 3], [2, 4], [1, 4]])
+    for step in range(30):
+        speed, yaw_rate = rng.uniform(40, 60, n), rng.normal(0, 0.01, n)
+        z = true_distances(lane_poses(n), pairs) + rng.normal(0, 1, len(pairs))
+        z[step % 4] += 50.0 * (step % 3 == 0)
+        sigma = rng.uniform(0.5, 1.5, len(pairs))
+        used = pairs[: step % 5]
+        one.predict_and_update(speed, yaw_rate, DT_S, state_noise, used, z[: used.shape[0]],
+                               sigma[: used.shape[0]])
+        two.predict(speed, yaw_rate, DT_S, state_noise)
+        two.update_ranges(used, z[: used.shape[0]], sigma[: used.shape[0]])
+        assert np.array_equal(one.x, two.x) and np.array_equal(one.P, two.P), step
+    assert (one.skipped_pairs, one.rejected_ranges) == (two.skipped_pairs, two.rejected_ranges)
+    assert one.rejected_ranges > 0 and (one.skipped_pairs > 0) == bool(dropped)
+
+
+def test_predict_and_update_refuses_mismatched_ranges():
+    ekf = RangingEKF(lane_poses(3), 0.3, 1e-3)
+    with pytest.raises(ValueError, match="2 pairs but 1 ranges"):
+        ekf.predict_and_update(np.ones(3), np.zeros(3), DT_S, None, np.array([[0, 1], [1, 2]]),
+                               np.ones(1), np.ones(1))
+    with pytest.raises(ValueError):
+        ekf.predict_and_update(np.ones(2), np.zeros(3), DT_S, None, np.zeros((0, 2)),
+                               np.ones(0), np.ones(0))

@@ -29,7 +29,7 @@ TIMED: dict[str, tuple[tuple[ModuleType, str], ...]] = {
     "propagate": ((kernels, "propagate"),),
     "weigh": ((kernels, "log_likelihood"), (kernels, "log_likelihood_student_t")),
     "normalize": ((particle, "normalize_in_place"),),
-    "ekf": ((_ekf_kernels, "predict"), (_ekf_kernels, "update_ranges")),
+    "ekf": ((_ekf_kernels, "predict_and_update"),),
 }
 #: Seconds in the hour the figures are scaled to.
 HOUR_S = 3600.0

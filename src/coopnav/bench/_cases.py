@@ -182,7 +182,8 @@ def filter_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
 
 
 def ekf_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
-    """One CRL EKF step for the group: a predict and a range update of one matching.
+    """One CRL EKF step for the group as the cooperative estimator takes it: a predict and a
+    range update of one matching, in one call (:meth:`RangingEKF.predict_and_update`).
 
     The two matchings ``(2i, 2i+1)`` and ``(2i+1, 2i+2 mod N)`` alternate. Figure: mean
     milliseconds per step.
@@ -205,8 +206,9 @@ def ekf_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
     yaw_rate = np.zeros(n)
 
     def step(k: int) -> None:
-        crl.predict(speed, yaw_rate, radio_step_s())
-        crl.update_ranges(matchings[k % 2], ranges[k], sigma_range)
+        pairs = matchings[k % 2]
+        crl.predict_and_update(speed, yaw_rate, radio_step_s(), None, pairs, ranges[k],
+                               np.full(len(pairs), sigma_range))
 
     step_s = mean_step_time(step, settings.ekf_steps)
     log(f"  EKF step {1e3 * step_s:.3g} ms")

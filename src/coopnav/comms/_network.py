@@ -293,8 +293,8 @@ class CommsNetwork:
 
     def _bits(self, words: NDArray[np.uint64]) -> NDArray[np.bool_]:
         """Bitmasks ``(..., words)`` as booleans ``(..., n)``."""
-        octets = words.astype("<u8").view(np.uint8)
-        return np.unpackbits(octets, axis=-1, bitorder="little")[..., : self.n].astype(bool)
+        octets = words.astype("<u8", copy=False).view(np.uint8)
+        return np.unpackbits(octets, axis=-1, count=self.n, bitorder="little").view(bool)
 
     def members(self, uav: int) -> NDArray[np.bool_]:
         """Shape ``(n,)``: the UAVs that UAV ``uav`` counts in the group."""
@@ -386,8 +386,8 @@ class PacketStore:
             return np.zeros(0, dtype=ENTRY_DTYPE)
         mask = self.network._held_mask(slot, self.uav)
         if self.network.payloads:
-            return self.network._copies[slot, self.uav, mask].copy()
-        return self.network._truth[slot, mask].copy()
+            return self.network._copies[slot, self.uav, mask]
+        return self.network._truth[slot, mask]
 
     def dropped_entries(self, step: int) -> NDArray[np.void] | None:
         """The entries this store held of packet D_step when the last step dropped it (older
@@ -400,8 +400,8 @@ class PacketStore:
         mask = net._bits(net._dropped_held[found[0]])
         slot = step % len(net._steps)
         if net.payloads:
-            return net._copies[slot, self.uav, mask].copy()
-        return net._truth[slot, mask].copy()
+            return net._copies[slot, self.uav, mask]
+        return net._truth[slot, mask]
 
     def newest_complete(self) -> tuple[int, NDArray[np.void]] | None:
         """``(k, entries)`` of the newest complete packet, or ``None`` before the first."""

@@ -148,3 +148,40 @@ def update_ranges(x, P, first, second, z, variance, min_range, gate_threshold):
         for col in range(m):
             P[row, col] += X[row, col] + X[col, row]
     return skipped, rejected
+
+
+@numba.njit(cache=True)
+def predict_and_update(x, P, speed, yaw_rate, dt, odometry_variance, state_noise, members,
+                       index, pairs, z, sigma, min_range, gate_threshold):
+    """:func:`predict`, then :func:`update_ranges`, in one call, by UAV of the whole group:
+    what :meth:`coopnav.estimation.ekf.RangingEKF.predict` and ``update_ranges`` do, with the
+    same numbers.
+
+    ``speed``, ``yaw_rate`` ``(N,)`` and ``state_noise`` ``(N, 3, 3)`` (or ``(0, 3, 3)``) are
+    by UAV; ``members`` the UAVs in the state and ``index`` ``(N,)`` each UAV's position there
+    (-1: dropped). ``pairs`` ``(P, 2)`` are UAV indices, ``sigma`` ``(P,)`` the ranges'
+    sigmas. Returns the pairs left out for a UAV dropped, then :func:`update_ranges`'s
+    skipped and rejected counts.
+    """
+    if members.size < index.size:
+        if state_noise.shape[0] == index.size:
+            state_noise = state_noise[members]
+        predict(x, P, speed[members], yaw_rate[members], dt, odometry_variance, state_noise)
+    else:
+        predict(x, P, speed, yaw_rate, dt, odometry_variance, state_noise)
+    first = np.empty(z.size, dtype=np.int64)
+    second = np.empty(z.size, dtype=np.int64)
+    kept = np.empty(z.size, dtype=np.bool_)
+    for k in range(z.size):
+        first[k] = index[pairs[k, 0]]
+        second[k] = index[pairs[k, 1]]
+        kept[k] = first[k] >= 0 and second[k] >= 0
+    left_out = z.size - int(kept.sum())
+    if left_out == z.size:
+        return left_out, 0, 0
+    variance = sigma * sigma
+    if left_out:
+        first, second, z, variance = first[kept], second[kept], z[kept], variance[kept]
+    skipped, rejected = update_ranges(x, P, first, second, z, variance, min_range,
+                                      gate_threshold)
+    return left_out, skipped, rejected

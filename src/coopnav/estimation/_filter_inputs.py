@@ -7,11 +7,11 @@ import numpy as np
 
 
 @numba.njit(cache=True)
-def filter_inputs(n, latest_uav, latest_speed, latest_yaw_rate, uav, partner, speed, yaw_rate,
-                  range_m, magnetic_nt, range_sigma):
-    """The inputs of one filter step from the entries held of a packet (fields ``uav`` ..
-    ``magnetic_nt``, possibly none) and the newest complete packet's odometry (``latest_*``),
-    which stands in for the entries never received.
+def filter_inputs(n, latest, held, range_sigma):
+    """The inputs of one filter step from the entries ``held`` of a packet (possibly none)
+    and the entries ``latest`` of the newest complete packet, whose odometry stands in for the
+    entries never received; both arrays of :data:`coopnav.comms.ENTRY_DTYPE`, and
+    ``range_sigma`` ``(n,)`` each UAV's range sigma.
 
     Returns
     -------
@@ -28,18 +28,18 @@ def filter_inputs(n, latest_uav, latest_speed, latest_yaw_rate, uav, partner, sp
     group_speed = np.full(n, np.nan)
     group_yaw_rate = np.full(n, np.nan)
     readings = np.full(n, np.nan)
-    for k in range(latest_uav.size):
-        group_speed[latest_uav[k]] = latest_speed[k]
-        group_yaw_rate[latest_uav[k]] = latest_yaw_rate[k]
+    for k in range(latest.size):
+        group_speed[latest.uav[k]] = latest.speed_mps[k]
+        group_yaw_rate[latest.uav[k]] = latest.yaw_rate_rps[k]
     ranged = np.full((n, n), np.nan)
-    for k in range(uav.size):
-        i = uav[k]
-        group_speed[i] = speed[k]
-        group_yaw_rate[i] = yaw_rate[k]
-        readings[i] = magnetic_nt[k]
-        j = partner[k]
-        if j >= 0 and math.isfinite(range_m[k]):
-            ranged[min(i, j), max(i, j)] = range_m[k]
+    for k in range(held.size):
+        i = held.uav[k]
+        group_speed[i] = held.speed_mps[k]
+        group_yaw_rate[i] = held.yaw_rate_rps[k]
+        readings[i] = held.magnetic_nt[k]
+        j = held.partner[k]
+        if j >= 0 and math.isfinite(held.range_m[k]):
+            ranged[min(i, j), max(i, j)] = held.range_m[k]
     count = 0
     for i in range(n):
         for j in range(i + 1, n):
@@ -97,3 +97,17 @@ def usable_readings(rel_xy, readings, sigma):
             used_sigma[k] = sigma[j]
             k += 1
     return used_rel, used_readings, used_sigma
+
+
+@numba.njit(cache=True)
+def weighing_inputs(rel_xy, readings, sigma, sigma_scale, numerator, dof):
+    """:func:`usable_readings`, with each usable reading's factor of the likelihood kernels
+    in place of its sigma: ``numerator / (dof * (sigma_scale * sigma)^2)``, i.e.
+    ``1 / (2 s^2)`` for the Gaussian (numerator 0.5, dof 1) and ``1 / (nu s^2)`` for the
+    Student-t (numerator 1, dof ``nu``), ``s`` the likelihood sigma."""
+    used_rel, used_readings, used_sigma = usable_readings(rel_xy, readings, sigma)
+    factors = np.empty(used_sigma.size)
+    for k in range(used_sigma.size):
+        likelihood_sigma = sigma_scale * used_sigma[k]
+        factors[k] = numerator / (dof * (likelihood_sigma * likelihood_sigma))
+    return used_rel, used_readings, factors

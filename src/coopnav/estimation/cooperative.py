@@ -191,18 +191,15 @@ class CooperativeEstimator:
         if held is None:
             held = latest[:0]
         group_speed, group_yaw_rate, readings, pairs, ranges, sigma = filter_inputs(
-            self.n, latest["uav"], latest["speed_mps"], latest["yaw_rate_rps"], held["uav"],
-            held["partner"], held["speed_mps"], held["yaw_rate_rps"], held["range_m"],
-            held["magnetic_nt"], self._range_sigma)
-        ekf.predict(group_speed, group_yaw_rate, self._radio_dt, self._state_noise)
+            self.n, latest, held, self._range_sigma)
+        # The EKF's step first: the particle filter's prediction does not depend on it.
+        ekf.predict_and_update(group_speed, group_yaw_rate, self._radio_dt, self._state_noise,
+                               pairs, ranges, sigma)
         speed, yaw_rate = self._odometry.at(step)
         pf.predict(speed[:, uav], yaw_rate[:, uav], self._odometry_dt,
                    self._sensors.sigma_v_mps[uav], self._sensors.sigma_yaw_rate_rps[uav])
-        if pairs.size:
-            ekf.update_ranges(pairs, ranges, sigma)
-        if np.isfinite(readings).any():
-            pf.update(ekf.relative_positions(uav), readings, self._sensors.sigma_mag_nt,
-                      (step + 1) * self._radio_dt)
+        pf.update(ekf.relative_positions(uav), readings, self._sensors.sigma_mag_nt,
+                  (step + 1) * self._radio_dt)
 
     def _place(self) -> None:
         """Filter outputs at each UAV's filter time (per-vehicle: set as each filter ran),

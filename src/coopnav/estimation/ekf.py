@@ -247,6 +247,38 @@ class RangingEKF:
         self.skipped_pairs += skipped
         self.rejected_ranges += rejected
 
+    def predict_and_update(self, speed_mps: NDArray[np.float64],
+                           yaw_rate_rps: NDArray[np.float64], dt_s: float,
+                           state_noise: NDArray[np.float64] | None,
+                           pairs: NDArray[np.int64], ranges_m: NDArray[np.float64],
+                           sigma_range_m: NDArray[np.float64]) -> None:
+        """:meth:`predict`, then :meth:`update_ranges`, in one compiled call (a filter step
+        of the cooperative estimator), with the same numbers.
+
+        The arguments are those of the two, as arrays: ``(N,)`` speeds and yaw rates,
+        ``(N, 3, 3)`` state noise or None, ``(P, 2)`` UAV pairs, ``(P,)`` ranges and sigmas.
+
+        Raises
+        ------
+        ValueError
+            An array of the wrong shape.
+        """
+        n = self.group_size
+        speed = _group_values(speed_mps, n)
+        yaw_rate = _group_values(yaw_rate_rps, n)
+        pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
+        z = np.ascontiguousarray(ranges_m, dtype=np.float64).ravel()
+        if z.size != pairs.shape[0]:
+            raise ValueError(f"{pairs.shape[0]} pairs but {z.size} ranges")
+        noise = _NO_STATE_NOISE if state_noise is None else np.ascontiguousarray(state_noise)
+        self._own_arrays()
+        left_out, skipped, rejected = _ekf_kernels.predict_and_update(
+            self.x, self.P, speed, yaw_rate, float(dt_s), self._odometry_variance, noise,
+            self.members, self._index, pairs, z, _group_values(sigma_range_m, z.size),
+            MIN_PREDICTED_RANGE_M, self._gate_threshold)
+        self.skipped_pairs += left_out + skipped
+        self.rejected_ranges += rejected
+
     def _own_arrays(self) -> None:
         """Make ``x`` and ``P`` C-contiguous float64 arrays the kernels may write to (they
         may have been set from outside)."""

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from coopnav.estimation import kernels
-from coopnav.estimation._filter_inputs import usable_readings
+from coopnav.estimation._filter_inputs import weighing_inputs
 from coopnav.estimation._normalize import normalize_in_place
 from coopnav.estimation.resampling import RESAMPLERS
 
@@ -262,23 +262,24 @@ class MagneticParticleFilter:
             sigma = np.ascontiguousarray(np.broadcast_to(sigma, readings.shape))
         if rel.shape[0] != readings.size:
             raise ValueError(f"{rel.shape[0]} relative positions for {readings.size} readings")
-        rel, readings, sigma = usable_readings(rel, readings, sigma)
+        student_t = self.settings.likelihood == "student-t"
+        nu = self.settings.likelihood_dof
+        rel, readings, factors = weighing_inputs(
+            rel, readings, sigma, self.settings.likelihood_sigma_scale,
+            1.0 if student_t else 0.5, nu if student_t else 1.0)
         if not readings.size:
             return
-        likelihood_sigma = self.settings.likelihood_sigma_scale * sigma
         x, y = self._state[:2]
         cos_gamma, sin_gamma = self._state[_TRIG][2:]
         grid = self._grid
         grid_args = (grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy,
                      self._log_likelihood)
-        if self.settings.likelihood == "student-t":
-            nu = self.settings.likelihood_dof
-            kernels.log_likelihood_student_t(
-                x, y, cos_gamma, sin_gamma, rel, readings, 1.0 / (nu * likelihood_sigma**2),
-                0.5 * (nu + 1.0), *grid_args)
+        if student_t:
+            kernels.log_likelihood_student_t(x, y, cos_gamma, sin_gamma, rel, readings, factors,
+                                             0.5 * (nu + 1.0), *grid_args)
         else:
-            kernels.log_likelihood(x, y, cos_gamma, sin_gamma, rel, readings,
-                                   0.5 / likelihood_sigma**2, *grid_args)
+            kernels.log_likelihood(x, y, cos_gamma, sin_gamma, rel, readings, factors,
+                                   *grid_args)
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights
         # stay for a re-spread, which resamples by them.
         log_w = self._log_likelihood
