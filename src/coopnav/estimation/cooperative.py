@@ -124,10 +124,17 @@ class CooperativeEstimator:
             del self._filter_step[uav]
 
     def on_exchange(self, exchange: Exchange) -> None:
-        """Run each filtering UAV's filters over the packets that completed in its store."""
+        """Run each filtering UAV's filters over the packets that completed in its store.
+
+        Every UAV's EKF steps first, then every UAV's particle filter: the filters of
+        different UAVs share nothing, and the EKFs' Python then runs back to back, in cache,
+        not after each particle filter's kernels have swept it out (some 5 % of a per-vehicle
+        trial). The numbers are those of taking each UAV's filters in turn.
+        """
         self._odometry.add(exchange.step, np.array(self._pending_speed),
                            np.array(self._pending_yaw))
         self._pending_speed, self._pending_yaw = [], []
+        steps: list[tuple[int, int, NDArray[np.float64], NDArray[np.float64]]] = []
         for i in self.filtering:
             self._drop_silent(i)
             newest = int(self._network.newest_complete[i])
@@ -137,13 +144,15 @@ class CooperativeEstimator:
                 store = self._network.store(i)
                 latest = store.entries(newest)
                 for step in range(self._filter_step[i] + 1, newest):
-                    self._process(i, step, store.dropped_entries(step), latest)
-                self._process(i, newest, latest, latest)
+                    steps.append(self._crl(i, step, store.dropped_entries(step), latest))
+                steps.append(self._crl(i, newest, latest, latest))
                 self._filter_step[i] = newest
-                if self.per_vehicle:
-                    # Now, while the filter's particles are still in cache.
-                    self.filter_poses[i] = self._pf[i].estimate()[:3]
-                    self.filter_steps[i] = newest
+        for i, step, rel_xy, readings in steps:
+            self._cml(i, step, rel_xy, readings)
+            if self.per_vehicle and step == self._filter_step[i]:
+                # Now, while the filter's particles are still in cache.
+                self.filter_poses[i] = self._pf[i].estimate()[:3]
+                self.filter_steps[i] = step
         self._place()
         oldest = min(self._filter_step.values())
         self._odometry.forget_through(oldest)
@@ -181,25 +190,32 @@ class CooperativeEstimator:
             for other in ekf.members[left_out[ekf.members]]:
                 ekf.drop(int(other))
 
-    def _process(self, uav: int, step: int, held: NDArray[np.void] | None,
-                 latest: NDArray[np.void]) -> None:
-        """Filter packet D_step on ``uav``: ``held`` its entries there (those of every UAV it
-        counts when complete, some or none when the packet was dropped incomplete),
-        ``latest`` the newest complete packet, whose odometry stands in for entries never
-        received (0.2 s apart)."""
-        ekf, pf = self._ekf[uav], self._pf[uav]
+    def _crl(self, uav: int, step: int, held: NDArray[np.void] | None,
+             latest: NDArray[np.void]) -> tuple[int, int, NDArray[np.float64],
+                                                NDArray[np.float64]]:
+        """The EKF's step on ``uav`` with packet D_step: ``held`` its entries there (those of
+        every UAV it counts when complete, some or none when the packet was dropped
+        incomplete), ``latest`` the newest complete packet, whose odometry stands in for
+        entries never received (0.2 s apart). Returns what the particle filter takes of it:
+        ``(uav, step, relative positions (N, 2), readings (N,))``."""
+        ekf = self._ekf[uav]
         if held is None:
             held = latest[:0]
         group_speed, group_yaw_rate, readings, pairs, ranges, sigma = filter_inputs(
             self.n, latest, held, self._range_sigma)
-        # The EKF's step first: the particle filter's prediction does not depend on it.
         ekf.predict_and_update(group_speed, group_yaw_rate, self._radio_dt, self._state_noise,
                                pairs, ranges, sigma)
+        return uav, step, ekf.relative_positions(uav), readings
+
+    def _cml(self, uav: int, step: int, rel_xy: NDArray[np.float64],
+             readings: NDArray[np.float64]) -> None:
+        """The particle filter's step on ``uav`` with packet D_step, from its EKF's
+        relative positions and the packet's readings (:meth:`_crl`)."""
+        pf = self._pf[uav]
         speed, yaw_rate = self._odometry.at(step)
         pf.predict(speed[:, uav], yaw_rate[:, uav], self._odometry_dt,
                    self._sensors.sigma_v_mps[uav], self._sensors.sigma_yaw_rate_rps[uav])
-        pf.update(ekf.relative_positions(uav), readings, self._sensors.sigma_mag_nt,
-                  (step + 1) * self._radio_dt)
+        pf.update(rel_xy, readings, self._sensors.sigma_mag_nt, (step + 1) * self._radio_dt)
 
     def _place(self) -> None:
         """Filter outputs at each UAV's filter time (per-vehicle: set as each filter ran),
