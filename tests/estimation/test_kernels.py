@@ -190,6 +190,20 @@ def test_counter_normals_match_the_plain_python_stream(rows):
     np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.parametrize(("first", "size"), [(0, 512), (1536, 512), (9_999_488, 512), (7, 37)])
+def test_block_normals_are_the_streams_draws_bit_for_bit(first, size):
+    """The propagation's block draws (first tries vectorized, counters stepped by addition)
+    are the counter stream's draws ``(first + q) rows + row`` exactly, rejected first tries
+    included."""
+    rows = 5
+    for row in range(rows):
+        block = np.empty(size)
+        kernels.block_normals(KEY, first, rows, row, block)
+        expected = np.array([kernels.normal_draw(KEY, (first + q) * rows + row)
+                             for q in range(size)])
+        np.testing.assert_array_equal(block, expected)
+
+
 def test_ziggurat_layers_have_equal_areas():
     x, f = kernels.ZIGGURAT_X, kernels.ZIGGURAT_F
     areas = x[1:-1] * (f[2:] - f[1:-1])

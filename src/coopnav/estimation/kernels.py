@@ -143,15 +143,28 @@ def normal_draw(key, draw):
 def block_normals(key, first, rows, row, out):
     """Fill ``out`` ``(B,)`` with draw ``(first + q) rows + row`` of the stream ``key``, for
     ``q < B``: :func:`normal_draw`'s numbers, its first try vectorized."""
+    # Draw (first + q) rows + row's first SplitMix64 state, key + (64 draw + 1) G, steps by
+    # 64 rows G from one particle to the next: added, not multiplied out for each (a 64-bit
+    # vector multiply is slow), the same numbers in 64-bit wrapping arithmetic.
+    step = np.uint64(rows) * np.uint64(DRAW_STRIDE) * GOLDEN_GAMMA
+    state = key + (np.uint64(first * rows + row) * np.uint64(DRAW_STRIDE)
+                   + np.uint64(1)) * GOLDEN_GAMMA
     for q in range(out.size):
-        base = np.uint64((first + q) * rows + row) * np.uint64(DRAW_STRIDE)
-        z, _, negative, accepted = _ziggurat_try(_bits(key, base, 0))
+        z, _, negative, accepted = _ziggurat_try(mix64(state))
+        state += step
         z = -z if negative else z
-        # NaN marks a rejected first try, for the loop below.
+        # NaN marks a rejected first try, for the loops below.
         out[q] = z if accepted else math.nan
+    # The rejected ones listed first: a scan with the full draw inlined in it ran slower.
+    rejected = np.empty(out.size, dtype=np.int64)
+    count = 0
     for q in range(out.size):
         if math.isnan(out[q]):
-            out[q] = normal_draw(key, (first + q) * rows + row)
+            rejected[count] = q
+            count += 1
+    for k in range(count):
+        q = rejected[k]
+        out[q] = normal_draw(key, (first + q) * rows + row)
 
 
 @numba.njit(inline="always", cache=True)
@@ -177,12 +190,16 @@ def _sin_cos(angle):
 def block_sin_cos(angle, sin_out, cos_out):
     """Sine and cosine of ``angle`` ``(B,)`` into ``sin_out`` and ``cos_out``, within about an
     ulp (absolute error below 1e-15), vectorized for ``|angle| <=`` :data:`SINCOS_LIMIT`."""
+    beyond = False
     for q in range(angle.size):
         sin_out[q], cos_out[q] = _sin_cos(angle[q])
-    for q in range(angle.size):
-        if abs(angle[q]) > SINCOS_LIMIT:
-            sin_out[q] = math.sin(angle[q])
-            cos_out[q] = math.cos(angle[q])
+        beyond |= abs(angle[q]) > SINCOS_LIMIT
+    # Scanned only when needed: the test in the loop above is free, a scan of its own is not.
+    if beyond:
+        for q in range(angle.size):
+            if abs(angle[q]) > SINCOS_LIMIT:
+                sin_out[q] = math.sin(angle[q])
+                cos_out[q] = math.cos(angle[q])
 
 
 @numba.njit(parallel=True, cache=True)
