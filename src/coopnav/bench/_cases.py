@@ -206,9 +206,8 @@ def ekf_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
     yaw_rate = np.zeros(n)
 
     def step(k: int) -> None:
-        pairs = matchings[k % 2]
-        crl.predict_and_update(speed, yaw_rate, radio_step_s(), None, pairs, ranges[k],
-                               np.full(len(pairs), sigma_range))
+        crl.predict_and_update(speed, yaw_rate, radio_step_s(), None, matchings[k % 2],
+                               ranges[k], sigma_range)
 
     step_s = mean_step_time(step, settings.ekf_steps)
     log(f"  EKF step {1e3 * step_s:.3g} ms")

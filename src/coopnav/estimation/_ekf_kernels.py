@@ -151,24 +151,25 @@ def update_ranges(x, P, first, second, z, variance, min_range, gate_threshold):
 
 
 @numba.njit(cache=True)
-def predict_and_update(x, P, speed, yaw_rate, dt, odometry_variance, state_noise, members,
-                       index, pairs, z, sigma, min_range, gate_threshold):
-    """:func:`predict`, then :func:`update_ranges`, in one call, by UAV of the whole group:
-    what :meth:`coopnav.estimation.ekf.RangingEKF.predict` and ``update_ranges`` do, with the
-    same numbers.
-
-    ``speed``, ``yaw_rate`` ``(N,)`` and ``state_noise`` ``(N, 3, 3)`` (or ``(0, 3, 3)``) are
-    by UAV; ``members`` the UAVs in the state and ``index`` ``(N,)`` each UAV's position there
-    (-1: dropped). ``pairs`` ``(P, 2)`` are UAV indices, ``sigma`` ``(P,)`` the ranges'
-    sigmas. Returns the pairs left out for a UAV dropped, then :func:`update_ranges`'s
-    skipped and rejected counts.
-    """
-    if members.size < index.size:
-        if state_noise.shape[0] == index.size:
-            state_noise = state_noise[members]
-        predict(x, P, speed[members], yaw_rate[members], dt, odometry_variance, state_noise)
-    else:
+def predict_group(x, P, speed, yaw_rate, dt, odometry_variance, state_noise, members, index):
+    """:func:`predict` with the odometry ``(N,)`` and ``state_noise`` ``(N, 3, 3)`` (or
+    ``(0, 3, 3)``) given by UAV of the whole group: ``members`` are the UAVs in the state,
+    ``index`` ``(N,)`` each UAV's position there (-1: dropped); the dropped UAVs' values are
+    left out."""
+    if members.size == index.size:
         predict(x, P, speed, yaw_rate, dt, odometry_variance, state_noise)
+        return
+    if state_noise.shape[0] == index.size:
+        state_noise = state_noise[members]
+    predict(x, P, speed[members], yaw_rate[members], dt, odometry_variance, state_noise)
+
+
+@numba.njit(cache=True)
+def update_group_ranges(x, P, index, pairs, z, sigma, min_range, gate_threshold):
+    """:func:`update_ranges` with ``pairs`` ``(P, 2)`` of UAV indices of the whole group
+    (``index`` as in :func:`predict_group`) and the ranges' sigmas ``sigma`` ``(P,)``; a pair
+    with a UAV dropped is left out. Returns the pairs left out so, then
+    :func:`update_ranges`'s skipped and rejected counts."""
     first = np.empty(z.size, dtype=np.int64)
     second = np.empty(z.size, dtype=np.int64)
     kept = np.empty(z.size, dtype=np.bool_)
@@ -185,3 +186,12 @@ def predict_and_update(x, P, speed, yaw_rate, dt, odometry_variance, state_noise
     skipped, rejected = update_ranges(x, P, first, second, z, variance, min_range,
                                       gate_threshold)
     return left_out, skipped, rejected
+
+
+@numba.njit(cache=True)
+def predict_and_update(x, P, speed, yaw_rate, dt, odometry_variance, state_noise, members,
+                       index, pairs, z, sigma, min_range, gate_threshold):
+    """:func:`predict_group`, then :func:`update_group_ranges`, in one call (a filter step of
+    the cooperative estimator); returns the latter's counts."""
+    predict_group(x, P, speed, yaw_rate, dt, odometry_variance, state_noise, members, index)
+    return update_group_ranges(x, P, index, pairs, z, sigma, min_range, gate_threshold)

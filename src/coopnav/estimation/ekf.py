@@ -202,17 +202,10 @@ class RangingEKF:
         the state directly (the authors' tuning, see :func:`authors_state_noise`). Values of
         UAVs dropped are ignored.
         """
-        speed = _group_values(speed_mps, self.group_size)
-        yaw_rate = _group_values(yaw_rate_rps, self.group_size)
-        if state_noise is None:
-            state_noise = _NO_STATE_NOISE
-        if self.members.size < self.group_size:
-            speed, yaw_rate = speed[self.members], yaw_rate[self.members]
-            if state_noise.shape[0] == self.group_size:
-                state_noise = state_noise[self.members]
         self._own_arrays()
-        _ekf_kernels.predict(self.x, self.P, speed, yaw_rate, float(dt_s),
-                             self._odometry_variance, np.ascontiguousarray(state_noise))
+        _ekf_kernels.predict_group(self.x, self.P, *self._odometry(speed_mps, yaw_rate_rps),
+                                   float(dt_s), self._odometry_variance,
+                                   _state_noise(state_noise), self.members, self._index)
 
     def update_ranges(self, pairs: ArrayLike, ranges_m: ArrayLike,
                       sigma_range_m: ArrayLike) -> None:
@@ -228,54 +221,39 @@ class RangingEKF:
         sigma_range_m
             ``(P,)`` (or scalar) range noise sigma, m.
         """
-        pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
-        z = np.ascontiguousarray(ranges_m, dtype=np.float64).ravel()
-        if z.size != pairs.shape[0]:
-            raise ValueError(f"{pairs.shape[0]} pairs but {z.size} ranges")
-        variance = _group_values(sigma_range_m, z.size) ** 2
-        if self.members.size < self.group_size:
-            pairs = self._index[pairs]
-            kept = (pairs >= 0).all(axis=1)
-            self.skipped_pairs += int(np.count_nonzero(~kept))
-            pairs, z, variance = pairs[kept], z[kept], variance[kept]
-        if z.size == 0:
-            return
+        ranges = _ranges(pairs, ranges_m, sigma_range_m)
         self._own_arrays()
-        skipped, rejected = _ekf_kernels.update_ranges(
-            self.x, self.P, np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1]),
-            z, variance, MIN_PREDICTED_RANGE_M, self._gate_threshold)
-        self.skipped_pairs += skipped
-        self.rejected_ranges += rejected
+        self._count(*_ekf_kernels.update_group_ranges(
+            self.x, self.P, self._index, *ranges, MIN_PREDICTED_RANGE_M, self._gate_threshold))
 
-    def predict_and_update(self, speed_mps: NDArray[np.float64],
-                           yaw_rate_rps: NDArray[np.float64], dt_s: float,
-                           state_noise: NDArray[np.float64] | None,
-                           pairs: NDArray[np.int64], ranges_m: NDArray[np.float64],
-                           sigma_range_m: NDArray[np.float64]) -> None:
+    def predict_and_update(self, speed_mps: ArrayLike, yaw_rate_rps: ArrayLike, dt_s: float,
+                           state_noise: NDArray[np.float64] | None, pairs: ArrayLike,
+                           ranges_m: ArrayLike, sigma_range_m: ArrayLike) -> None:
         """:meth:`predict`, then :meth:`update_ranges`, in one compiled call (a filter step
-        of the cooperative estimator), with the same numbers.
-
-        The arguments are those of the two, as arrays: ``(N,)`` speeds and yaw rates,
-        ``(N, 3, 3)`` state noise or None, ``(P, 2)`` UAV pairs, ``(P,)`` ranges and sigmas.
+        of the cooperative estimator), with the same arguments and numbers.
 
         Raises
         ------
         ValueError
             An array of the wrong shape.
         """
-        n = self.group_size
-        speed = _group_values(speed_mps, n)
-        yaw_rate = _group_values(yaw_rate_rps, n)
-        pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
-        z = np.ascontiguousarray(ranges_m, dtype=np.float64).ravel()
-        if z.size != pairs.shape[0]:
-            raise ValueError(f"{pairs.shape[0]} pairs but {z.size} ranges")
-        noise = _NO_STATE_NOISE if state_noise is None else np.ascontiguousarray(state_noise)
+        odometry = self._odometry(speed_mps, yaw_rate_rps)
+        ranges = _ranges(pairs, ranges_m, sigma_range_m)
         self._own_arrays()
-        left_out, skipped, rejected = _ekf_kernels.predict_and_update(
-            self.x, self.P, speed, yaw_rate, float(dt_s), self._odometry_variance, noise,
-            self.members, self._index, pairs, z, _group_values(sigma_range_m, z.size),
-            MIN_PREDICTED_RANGE_M, self._gate_threshold)
+        self._count(*_ekf_kernels.predict_and_update(
+            self.x, self.P, *odometry, float(dt_s), self._odometry_variance,
+            _state_noise(state_noise), self.members, self._index, *ranges,
+            MIN_PREDICTED_RANGE_M, self._gate_threshold))
+
+    def _odometry(self, speed_mps: ArrayLike, yaw_rate_rps: ArrayLike
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Speeds and yaw rates as ``(N,)`` arrays for the kernels."""
+        return (_group_values(speed_mps, self.group_size),
+                _group_values(yaw_rate_rps, self.group_size))
+
+    def _count(self, left_out: int, skipped: int, rejected: int) -> None:
+        """Add a range update's counts: pairs left out for a UAV dropped or skipped for a
+        predicted distance too short, ranges rejected by the gate."""
         self.skipped_pairs += left_out + skipped
         self.rejected_ranges += rejected
 
@@ -332,6 +310,28 @@ def authors_state_noise(sigma_v_mps: ArrayLike, sigma_yaw_rate_rps: ArrayLike,
 def authors_range_sigma(sigma_range_m: ArrayLike, update_dt_s: float) -> NDArray[np.float64]:
     """Range sigma of the authors' code: R = updateTs * sigma_r (sigma_r used as a variance)."""
     return np.sqrt(np.asarray(sigma_range_m, dtype=np.float64) * update_dt_s)
+
+
+def _state_noise(state_noise: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """``state_noise`` as the kernels take it: C-contiguous, ``(0, 3, 3)`` for none."""
+    return _NO_STATE_NOISE if state_noise is None else np.ascontiguousarray(state_noise)
+
+
+def _ranges(pairs: ArrayLike, ranges_m: ArrayLike, sigma_range_m: ArrayLike
+            ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """A range update's ``(P, 2)`` pairs, ``(P,)`` ranges and ``(P,)`` sigmas (a scalar sigma
+    repeated) as the kernels take them.
+
+    Raises
+    ------
+    ValueError
+        Not as many ranges as pairs.
+    """
+    pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
+    z = np.ascontiguousarray(ranges_m, dtype=np.float64).ravel()
+    if z.size != pairs.shape[0]:
+        raise ValueError(f"{pairs.shape[0]} pairs but {z.size} ranges")
+    return pairs, z, _group_values(sigma_range_m, z.size)
 
 
 def _group_values(values: ArrayLike, n: int) -> NDArray[np.float64]:
