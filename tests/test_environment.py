@@ -30,12 +30,13 @@ heading, gamma = rng.uniform(-3, 3, m), rng.normal(0, 0.01, m)
 trig = np.vstack([np.cos(heading), np.sin(heading), np.cos(gamma), np.sin(gamma)])
 kernels.propagate(x, y, heading, gamma, trig, np.array([20.0, 21.0]), np.array([0.01, -0.02]),
                   0.1, np.uint64(99), 5.0, 0.1, 1e-4, True)
-values = np.sin(np.arange(60 * 50) / 17.0).reshape(50, 60) * 100.0
+values = np.full((50, 64), np.nan)
+values[:, :60] = np.sin(np.arange(60 * 50) / 17.0).reshape(50, 60) * 100.0
 rel = rng.normal(0.0, 100.0, (7, 2))
 readings = rng.normal(0.0, 50.0, 7)
 out = np.empty(m)
-kernels.log_likelihood(x, y, trig[2], trig[3], rel, readings, np.full(7, 0.02), values,
-                       0.0, 0.0, 0.1, 0.1, out)
+kernels.log_likelihood(x, y, trig[2], trig[3], rel, readings, np.full(7, 0.02), values, 60,
+                       6, 0.0, 0.0, 0.1, 0.1, out)
 from coopnav.estimation._normalize import normalize_in_place
 state = np.vstack([x, y, heading, gamma, trig])
 weights, means = np.empty(m), np.empty(8)

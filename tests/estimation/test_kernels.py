@@ -6,7 +6,8 @@ import pytest
 from scipy import stats
 
 from coopnav.estimation import kernels, reference
-from coopnav.maps import synthetic_map
+from coopnav.estimation._weight_grid import weight_grid
+from coopnav.maps import MagneticMap, synthetic_map
 
 N_UAVS = 16
 M = 5000
@@ -19,9 +20,20 @@ def private_cache(tmp_path_factory, monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def grid():
+def field():
     """A 40 km x 24 km synthetic map, room for 16 lanes 1 km apart."""
-    return synthetic_map(seed=7, width_km=40, height_km=24, spacing_m=200).kernel_grid()
+    return synthetic_map(seed=7, width_km=40, height_km=24, spacing_m=200)
+
+
+@pytest.fixture(scope="module")
+def grid(field):
+    return field.kernel_grid()
+
+
+@pytest.fixture(scope="module")
+def padded(field):
+    """The same grid as the weight kernels read it."""
+    return weight_grid(field).kernel_args()
 
 
 @pytest.fixture(scope="module")
@@ -49,14 +61,9 @@ def _grid_args(grid):
     return grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy
 
 
-def _compiled(cloud, grid):
-    out = np.empty(M)
-    kernels.log_likelihood(*cloud, *_grid_args(grid), out)
-    return out
-
-
-def test_log_likelihood_matches_reference(cloud, grid):
-    got = _compiled(cloud, grid)
+def test_log_likelihood_matches_reference(cloud, grid, padded):
+    got = np.empty(M)
+    kernels.log_likelihood(*cloud, *padded, got)
     expected = reference.log_likelihood(*cloud, *_grid_args(grid))
     finite = np.isfinite(expected)
     assert 0.5 < finite.mean() < 1.0, "the cloud should put some particles off the map"
@@ -65,28 +72,59 @@ def test_log_likelihood_matches_reference(cloud, grid):
     np.testing.assert_allclose(got[finite], expected[finite], rtol=RTOL, atol=0)
 
 
-def test_nan_reading_is_left_out(cloud, grid):
+def test_nan_reading_is_left_out(cloud, padded):
     px, py, cos_g, sin_g, rel, readings, inv = cloud
     with_nan = readings.copy()
     with_nan[[2, 9]] = np.nan
     keep = np.isfinite(with_nan)
     out = np.empty(M)
-    kernels.log_likelihood(px, py, cos_g, sin_g, rel, with_nan, inv, *_grid_args(grid), out)
+    kernels.log_likelihood(px, py, cos_g, sin_g, rel, with_nan, inv, *padded, out)
     fewer = np.empty(M)
     kernels.log_likelihood(px, py, cos_g, sin_g, np.ascontiguousarray(rel[keep]),
-                           with_nan[keep], inv[keep], *_grid_args(grid), fewer)
+                           with_nan[keep], inv[keep], *padded, fewer)
     np.testing.assert_array_equal(out, fewer)
 
 
-def test_single_uav_without_rotation_is_one_gaussian_term(grid):
+def test_single_uav_without_rotation_is_one_gaussian_term(grid, padded):
     px = np.array([5000.0, 7000.0, -10.0])
     py = np.array([6000.0, 2000.0, 100.0])
     inside = reference.bilinear(*_grid_args(grid), px, py)
     out = np.empty(3)
     kernels.log_likelihood(px, py, np.ones(3), np.zeros(3), np.zeros((1, 2)), np.array([50.0]),
-                           np.array([0.005]), *_grid_args(grid), out)
+                           np.array([0.005]), *padded, out)
     np.testing.assert_allclose(out[:2], -0.005 * (50.0 - inside[:2]) ** 2, rtol=1e-14)
     assert out[2] == -np.inf
+
+
+@pytest.mark.parametrize("columns, stride", [(2, 2), (3, 4), (201, 256), (256, 256),
+                                             (257, 512)])
+def test_weight_grid_pads_rows_to_a_power_of_two(columns, stride):
+    values = np.random.default_rng(columns).normal(0.0, 100.0, (6, columns))
+    field = MagneticMap(values, 200.0 * np.arange(columns), 200.0 * np.arange(6), 300.0)
+    grid = weight_grid(field, np.float32)
+    assert field.anomaly_nt.shape[1] == columns == grid.columns
+    assert grid.values.shape == (field.anomaly_nt.shape[0], stride) == (6, 1 << grid.shift)
+    assert grid.values.dtype == np.float32 and grid.values.flags.c_contiguous
+    np.testing.assert_array_equal(grid.values[:, :columns], field.anomaly_nt.astype(np.float32))
+    assert np.isnan(grid.values[:, columns:]).all()
+    assert weight_grid(field, np.float32) is grid, "made once per map and type, then shared"
+    assert weight_grid(field).values.dtype == np.float64
+
+
+def test_east_and_north_edges_read_the_map_not_the_padding(field, grid, padded):
+    # Points on the last column and row, and in the last cell: the padding (NaN) beyond the
+    # last column is never read.
+    x_last = grid.x0_m + (grid.values.shape[1] - 1) / grid.inv_dx
+    y_last = grid.y0_m + (grid.values.shape[0] - 1) / grid.inv_dy
+    px = np.array([x_last, x_last, x_last - 50.0, 1000.0])
+    py = np.array([y_last, 3000.0, y_last - 70.0, y_last])
+    expected = reference.log_likelihood(px, py, np.ones(4), np.zeros(4), np.zeros((1, 2)),
+                                        np.array([20.0]), np.array([0.01]), *_grid_args(grid))
+    out = np.empty(4)
+    kernels.log_likelihood(px, py, np.ones(4), np.zeros(4), np.zeros((1, 2)), np.array([20.0]),
+                           np.array([0.01]), *padded, out)
+    assert np.isfinite(expected).all()
+    np.testing.assert_allclose(out, expected, rtol=1e-14)
 
 
 def _student_t_args(cloud, nu):
@@ -96,13 +134,13 @@ def _student_t_args(cloud, nu):
 
 
 @pytest.mark.parametrize("nu", [1.0, 4.0, 30.0])
-def test_student_t_log_likelihood_matches_reference(cloud, grid, nu):
+def test_student_t_log_likelihood_matches_reference(cloud, grid, padded, nu):
     readings = cloud[5].copy()
     readings[[3, 11]] += [400.0, -250.0]  # outliers
     readings[5] = np.nan
     args = _student_t_args((*cloud[:5], readings, cloud[6]), nu)
     got = np.empty(M)
-    kernels.log_likelihood_student_t(*args, *_grid_args(grid), got)
+    kernels.log_likelihood_student_t(*args, *padded, got)
     expected = reference.log_likelihood_student_t(*args, *_grid_args(grid))
     finite = np.isfinite(expected)
     assert 0.5 < finite.mean() < 1.0
@@ -111,7 +149,7 @@ def test_student_t_log_likelihood_matches_reference(cloud, grid, nu):
     np.testing.assert_allclose(got[finite], expected[finite], rtol=RTOL, atol=0)
 
 
-def test_student_t_is_the_t_density_and_tends_to_the_gaussian(grid):
+def test_student_t_is_the_t_density_and_tends_to_the_gaussian(grid, padded):
     px, py = np.array([5000.0, 7000.0]), np.array([6000.0, 2000.0])
     inside = reference.bilinear(*_grid_args(grid), px, py)
     sigma, reading = 10.0, 50.0
@@ -119,7 +157,7 @@ def test_student_t_is_the_t_density_and_tends_to_the_gaussian(grid):
         out = np.empty(2)
         kernels.log_likelihood_student_t(px, py, np.ones(2), np.zeros(2), np.zeros((1, 2)),
                                          np.array([reading]), np.array([1 / (nu * sigma**2)]),
-                                         0.5 * (nu + 1), *_grid_args(grid), out)
+                                         0.5 * (nu + 1), *padded, out)
         density = stats.t.logpdf(reading - inside, nu, scale=sigma)
         constant = stats.t.logpdf(0.0, nu, scale=sigma)
         np.testing.assert_allclose(out, density - constant, rtol=1e-6)
@@ -254,7 +292,7 @@ def restore_threads():
     numba.set_num_threads(threads)
 
 
-def test_kernels_are_bit_identical_across_thread_counts(cloud, grid, restore_threads):
+def test_kernels_are_bit_identical_across_thread_counts(cloud, padded, restore_threads):
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("numba has a single thread here")
     results = []
@@ -270,6 +308,6 @@ def test_kernels_are_bit_identical_across_thread_counts(cloud, grid, restore_thr
             kernels.propagate(px, py, heading, pgamma, trig, speed, yaw_rate, 0.1,
                               rng.integers(2**64, dtype=np.uint64), 3.0, 1e-3, 2e-5, True)
         out = np.empty(M)
-        kernels.log_likelihood(px, py, trig[2], trig[3], *cloud[4:], *_grid_args(grid), out)
+        kernels.log_likelihood(px, py, trig[2], trig[3], *cloud[4:], *padded, out)
         results.append(np.concatenate([px, py, heading, pgamma, trig.ravel(), out]))
     np.testing.assert_array_equal(results[0], results[1])

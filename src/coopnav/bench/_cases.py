@@ -36,6 +36,7 @@ from coopnav.estimation import (
     kernels,
     reference,
 )
+from coopnav.estimation._weight_grid import WeightGrid, weight_grid
 from coopnav.maps import KernelGrid
 from coopnav.maps._interp import BILINEAR, interpolate_points
 
@@ -62,28 +63,30 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
     inputs = _WeightInputs.about_uav_0(scene, m, np.random.default_rng(SEED))
     out = np.empty(m)
 
-    def compiled(grid: KernelGrid) -> Callable[[], None]:
+    def compiled(grid: WeightGrid) -> Callable[[], None]:
         return inputs.weigh(grid, out)
 
-    def numpy_reference(grid: KernelGrid) -> NDArray[np.float64]:
-        return reference.log_likelihood(*inputs, grid.values, grid.x0_m, grid.y0_m,
-                                        grid.inv_dx, grid.inv_dy)
+    map_grid = scene.magnetic_map.kernel_grid(np.float64)
 
-    grid64 = scene.magnetic_map.kernel_grid(np.float64)
-    grid32 = scene.magnetic_map.kernel_grid(np.float32)
+    def numpy_reference() -> NDArray[np.float64]:
+        return reference.log_likelihood(*inputs, map_grid.values, map_grid.x0_m, map_grid.y0_m,
+                                        map_grid.inv_dx, map_grid.inv_dy)
+
+    grid64 = weight_grid(scene.magnetic_map, np.float64)
+    grid32 = weight_grid(scene.magnetic_map, np.float32)
     repeats, budget = settings.kernel_repeats, settings.kernel_budget_s
     kernel_s = best_of(compiled(grid64), repeats, budget)
-    expected = numpy_reference(grid64)
+    expected = numpy_reference()
     np.testing.assert_allclose(out, expected, rtol=KERNEL_RTOL)
     difference = _max_abs_difference(out, expected)
-    numpy_s = best_of(lambda: numpy_reference(grid64), repeats, budget)
+    numpy_s = best_of(numpy_reference, repeats, budget)
     log(f"  kernel {m * n / kernel_s:.3g} updates/s, NumPy {m * n / numpy_s:.3g}")
     one_thread_s = best_of_one_thread(compiled(grid64), repeats, budget)
-    nodes = node_indices(inputs.px, inputs.py, inputs.rel_xy, grid64.x0_m, grid64.y0_m,
-                         grid64.inv_dx, grid64.inv_dy, grid64.values.shape[1])
-    flat = grid64.values.ravel()
-    gather_s = best_of(lambda: gather_sum(flat, nodes, grid64.values.shape[1], out), repeats,
-                       budget)
+    row = map_grid.values.shape[1]
+    nodes = node_indices(inputs.px, inputs.py, inputs.rel_xy, map_grid.x0_m, map_grid.y0_m,
+                         map_grid.inv_dx, map_grid.inv_dy, row)
+    flat = map_grid.values.ravel()
+    gather_s = best_of(lambda: gather_sum(flat, nodes, row, out), repeats, budget)
     float32_s = best_of(compiled(grid32), repeats, budget)
     float32_difference = _max_abs_difference(out, expected)  # out: the float32 grid's now
     return {
@@ -266,8 +269,8 @@ def _weigh_time(n: int, m: int, rng: np.random.Generator, repeats: int, budget_s
     on the default map."""
     scene = GroupScene.on_default_map(n)
     inputs = _WeightInputs.about_uav_0(scene, m, rng)
-    grid = scene.magnetic_map.kernel_grid()
-    return best_of(inputs.weigh(grid, np.empty(m)), repeats, budget_s)
+    return best_of(inputs.weigh(weight_grid(scene.magnetic_map), np.empty(m)), repeats,
+                   budget_s)
 
 
 class _WeightInputs(NamedTuple):
@@ -290,10 +293,10 @@ class _WeightInputs(NamedTuple):
         return cls(px, py, np.cos(gamma), np.sin(gamma), np.ascontiguousarray(scene.rel_xy_m),
                    readings, np.full(scene.n_uavs, 0.5 / PAPER.sensors.sigma_mag_nt**2))
 
-    def weigh(self, grid: KernelGrid, out: NDArray[np.float64]) -> Callable[[], None]:
+    def weigh(self, grid: WeightGrid, out: NDArray[np.float64]) -> Callable[[], None]:
         """A call of the weight kernel on these inputs and ``grid``, into ``out``."""
-        return lambda: kernels.log_likelihood(*self, grid.values, grid.x0_m, grid.y0_m,
-                                              grid.inv_dx, grid.inv_dy, out)
+        args = grid.kernel_args()
+        return lambda: kernels.log_likelihood(*self, *args, out)
 
 
 def _max_abs_difference(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:

@@ -214,7 +214,7 @@ def standard_normals(key, out):
 
 @numba.njit(parallel=True, cache=True)
 def log_likelihood(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_two_sigma2,
-                   values, x0, y0, inv_dx, inv_dy, out):
+                   values, columns, shift, x0, y0, inv_dx, inv_dy, out):
     """Log-likelihood of the group's magnetic readings for every particle, into ``out``.
 
     ``out[p] = -sum_j (t_j - map(p_j))^2 * inv_two_sigma2[j]`` with UAV j predicted at
@@ -239,23 +239,26 @@ def log_likelihood(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_two_sigma
         ``(N,)`` magnetometer readings (nT); a NaN reading is skipped.
     inv_two_sigma2
         ``(N,)`` ``1 / (2 sigma_j^2)`` of each reading's likelihood (1/nT^2).
-    values, x0, y0, inv_dx, inv_dy
-        The map grid as :meth:`coopnav.maps.MagneticMap.kernel_grid` lays it out (float64
-        or float32 storage).
+    values, columns, shift, x0, y0, inv_dx, inv_dy
+        The map grid as :func:`coopnav.estimation._weight_grid.weight_grid` lays it out
+        (:meth:`~coopnav.estimation._weight_grid.WeightGrid.kernel_args`): ``(ny, 2**shift)``
+        values, float64 or float32, of which the first ``columns`` are the map's columns.
     out
         ``(M,)`` output; ``-inf`` for a particle that puts any used UAV off the map (or on a
         NaN hole of it).
     """
     m = px.size
-    ny, nx = values.shape
+    ny = values.shape[0]
     flat = values.ravel()
-    u_max = nx - 1.0
+    u_max = columns - 1.0
     v_max = ny - 1.0
     # Unsigned node indices: numba then adds no negative-index wraparound, whose branch
     # would keep the loop from vectorizing.
-    last_i = np.uint64(nx - 2)
+    last_i = np.uint64(columns - 2)
     last_k = np.uint64(ny - 2)
-    row = np.uint64(nx)
+    # Rows 2**shift apart: the node's row offset is a shift, not a vector multiply.
+    row_shift = np.uint64(shift)
+    row = np.uint64(1) << row_shift
     for b in numba.prange((m + BLOCK - 1) // BLOCK):
         start = b * BLOCK
         size = min(BLOCK, m - start)
@@ -293,7 +296,7 @@ def log_likelihood(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_two_sigma
                 k = min(np.uint64(v), last_k)
                 tx = u - float(i)
                 ty = v - float(k)
-                node = k * row + i
+                node = (k << row_shift) + i
                 v00 = flat[node]
                 v01 = flat[node + np.uint64(1)]
                 v10 = flat[node + row]
@@ -311,7 +314,8 @@ def log_likelihood(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_two_sigma
 
 @numba.njit(parallel=True, cache=True)
 def log_likelihood_student_t(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_nu_sigma2,
-                             half_nu_plus_one, values, x0, y0, inv_dx, inv_dy, out):
+                             half_nu_plus_one, values, columns, shift, x0, y0, inv_dx, inv_dy,
+                             out):
     """:func:`log_likelihood` with a Student-t in place of each reading's Gaussian.
 
     ``out[p] = -(nu + 1) / 2 * sum_j log1p((t_j - map(p_j))^2 * inv_nu_sigma2[j])``, the
@@ -331,13 +335,14 @@ def log_likelihood_student_t(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv
     The other parameters are those of :func:`log_likelihood`.
     """
     m = px.size
-    ny, nx = values.shape
+    ny = values.shape[0]
     flat = values.ravel()
-    u_max = nx - 1.0
+    u_max = columns - 1.0
     v_max = ny - 1.0
-    last_i = np.uint64(nx - 2)
+    last_i = np.uint64(columns - 2)
     last_k = np.uint64(ny - 2)
-    row = np.uint64(nx)
+    row_shift = np.uint64(shift)
+    row = np.uint64(1) << row_shift
     for b in numba.prange((m + BLOCK - 1) // BLOCK):
         start = b * BLOCK
         size = min(BLOCK, m - start)
@@ -371,7 +376,7 @@ def log_likelihood_student_t(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv
                 k = min(np.uint64(v), last_k)
                 tx = u - float(i)
                 ty = v - float(k)
-                node = k * row + i
+                node = (k << row_shift) + i
                 v00 = flat[node]
                 v01 = flat[node + np.uint64(1)]
                 v10 = flat[node + row]

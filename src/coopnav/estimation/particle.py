@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from coopnav.estimation import kernels
 from coopnav.estimation._filter_inputs import weighing_inputs
 from coopnav.estimation._normalize import normalize_in_place
+from coopnav.estimation._weight_grid import weight_grid
 from coopnav.estimation.resampling import RESAMPLERS
 
 if TYPE_CHECKING:
@@ -177,7 +178,7 @@ class MagneticParticleFilter:
         self.with_gamma = with_gamma
         self.n_states = 4 if with_gamma else 3
         self.events: list[FilterEvent] = []
-        self._grid = magnetic_map.kernel_grid(grid_dtype)
+        self._grid_args = weight_grid(magnetic_map, grid_dtype).kernel_args()
         self._rng = rng
         self._resample = RESAMPLERS[settings.resampling]
         m = settings.n_particles
@@ -271,15 +272,13 @@ class MagneticParticleFilter:
             return
         x, y = self._state[:2]
         cos_gamma, sin_gamma = self._state[_TRIG][2:]
-        grid = self._grid
-        grid_args = (grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy,
-                     self._log_likelihood)
         if student_t:
             kernels.log_likelihood_student_t(x, y, cos_gamma, sin_gamma, rel, readings, factors,
-                                             0.5 * (nu + 1.0), *grid_args)
+                                             0.5 * (nu + 1.0), *self._grid_args,
+                                             self._log_likelihood)
         else:
             kernels.log_likelihood(x, y, cos_gamma, sin_gamma, rel, readings, factors,
-                                   *grid_args)
+                                   *self._grid_args, self._log_likelihood)
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights
         # stay for a re-spread, which resamples by them.
         log_w = self._log_likelihood
