@@ -242,6 +242,36 @@ def test_block_normals_are_the_streams_draws_bit_for_bit(first, size):
         np.testing.assert_array_equal(block, expected)
 
 
+def test_block_normals_take_every_path_of_the_draw():
+    """Over 200,000 draws every path of the block's draws occurs: the first try, the
+    vectorized wedge test accepting it, the second try after the wedge rejects the first, and
+    what is left to the full draw (the tail, a second try rejected); the block equals the
+    stream throughout."""
+    size = 200_000
+    block = np.empty(size)
+    kernels.block_normals(KEY, 0, 1, 0, block)
+    np.testing.assert_array_equal(block, [kernels.normal_draw(KEY, q) for q in range(size)])
+    paths = {"first": 0, "wedge": 0, "second": 0, "tail": 0, "left": 0}
+    for q in range(size):
+        base = np.uint64(q) * np.uint64(kernels.DRAW_STRIDE)
+        bits = np.uint64(kernels._bits(KEY, base, 0))
+        z, layer, _, accepted = kernels._ziggurat_try(bits)
+        if accepted:
+            paths["first"] += 1
+            continue
+        value = kernels._wedge_or_second_try(KEY, base)
+        if np.isnan(value):
+            paths["tail" if layer == 0 else "left"] += 1
+        else:
+            assert value == block[q]
+            paths["wedge" if abs(value) == z else "second"] += 1
+    assert all(count > 0 for count in paths.values()), paths
+    # About 2.8 % of first tries fail (the mean of 1 - x_{i+1} / x_i), and the full draw is
+    # left about one draw in a thousand.
+    assert 0.02 < 1 - paths["first"] / size < 0.035
+    assert paths["tail"] + paths["left"] < 0.002 * size
+
+
 def test_ziggurat_layers_have_equal_areas():
     x, f = kernels.ZIGGURAT_X, kernels.ZIGGURAT_F
     areas = x[1:-1] * (f[2:] - f[1:-1])

@@ -23,18 +23,11 @@ import numba
 import numpy as np
 
 # The kernels' blocks (a power of two, for add_block_max): numba's static schedule then gives
-# a thread the particles it has just moved and weighed, still in its core's cache.
-from coopnav.estimation.kernels import BLOCK
+# a thread the particles it has just moved and weighed, still in its core's cache. And
+# Cephes' ``exp``, which the propagation's wedge tests use too.
+from coopnav.estimation.kernels import BLOCK, EXP_P, EXP_Q, LN2_HIGH, LN2_LOW, LOG2_E
 
-#: Cephes' ``exp`` for ``x <= 0``: ``1 / ln 2``, ``ln 2`` in two parts (the first of 21
-#: bits), the Pade coefficients of ``exp(r) = 1 + 2 r P(r^2) / (Q(r^2) - r P(r^2))``, highest
-#: power first, and ``MINLOG = ln(2**-1022)``, below which the result is taken as 0.
-LOG2_E = 1.4426950408889634073599
-LN2_HIGH = 6.93145751953125e-1
-LN2_LOW = 1.42860682030941723212e-6
-EXP_P = (1.26177193074810590878e-4, 3.02994407707441961300e-2, 9.99999999999999999910e-1)
-EXP_Q = (3.00198505138664455042e-6, 2.52448340349684104192e-3, 2.27265548208155028766e-1,
-         2.00000000000000000009e0)
+#: Cephes' ``MINLOG = ln(2**-1022)``, below which ``exp`` is taken as 0.
 MIN_LOG = -7.08396418532264106224e2
 #: Lanes of :func:`fold_sum`'s partial sums (a power of two dividing :data:`BLOCK`).
 FOLD = 64
