@@ -52,8 +52,12 @@ LIKELIHOODS = ("gaussian", "student-t")
 
 _STATE_NAMES = ("x", "y", "heading", "gamma")
 _ANGLES = (2, 3)
+#: Rows of the particle array holding x, y, heading and gamma.
+_POSE = np.array([0, 1, 6, 7])
 #: Rows of the particle array holding cos heading, sin heading, cos gamma and sin gamma.
-_TRIG = slice(4, 8)
+_TRIG = slice(2, 6)
+#: The rows whose weighted means the estimate takes (x, y and the angles' cos and sin).
+_MEAN_ROWS = 6
 
 
 class FilterEvent(NamedTuple):
@@ -186,13 +190,13 @@ class MagneticParticleFilter:
         self._collapse_ess = min(COLLAPSED_ESS, 0.5 * m)
         sigmas = np.array([initial_sigma_xy_m, initial_sigma_xy_m, initial_sigma_heading_rad,
                            initial_sigma_gamma_rad if with_gamma else 0.0])
-        # Rows x, y, heading, gamma, then cos and sin of heading and of gamma (_TRIG): the
+        # Rows x, y, cos and sin of heading and of gamma (_TRIG), heading, gamma: the
         # propagation keeps them, the weights and the circular means reuse them, and
         # resampling carries them along with the particles.
         self._state = np.empty((8, m))
-        self._state[:4] = np.array([*pose, 0.0])[:, None] + sigmas[:, None] * rng.standard_normal(
-            (4, m))
-        heading, gamma = self._state[2], self._state[3]
+        draws = rng.standard_normal((4, m))
+        self._state[_POSE] = np.array([*pose, 0.0])[:, None] + sigmas[:, None] * draws
+        heading, gamma = self._state[6], self._state[7]
         self._state[_TRIG] = np.cos(heading), np.sin(heading), np.cos(gamma), np.sin(gamma)
         self._spare = np.empty_like(self._state)
         self._noise = np.empty((0, m))
@@ -231,7 +235,7 @@ class MagneticParticleFilter:
         key = np.uint64(self._rng.bit_generator.random_raw())
         self._means = None
         scale = self.settings.process_noise_scale
-        x, y, heading, gamma = self._state[:4]
+        x, y, heading, gamma = (self._state[row] for row in _POSE)
         kernels.propagate(x, y, heading, gamma, self._state[_TRIG], speed, yaw_rate,
                           float(dt_s), key,
                           scale * sigma_v_mps, scale * sigma_yaw_rate_rps,
@@ -283,8 +287,9 @@ class MagneticParticleFilter:
         # stay for a re-spread, which resamples by them.
         log_w = self._log_likelihood
         weights = self._spare_weights
-        means = np.empty(self._state.shape[0])
-        log_normalizer, ess = normalize_in_place(self._log_w, log_w, weights, self._state,
+        means = np.empty(_MEAN_ROWS)
+        log_normalizer, ess = normalize_in_place(self._log_w, log_w, weights,
+                                                 self._state[:_MEAN_ROWS],
                                                  means)
         if not math.isfinite(log_normalizer):
             self._respread(time_s, "no-likelihood")
@@ -309,20 +314,19 @@ class MagneticParticleFilter:
         Angles are circular means, in (-pi, pi].
         """
         if self._means is None:
-            self._means = self._state @ self._weights
+            # All rows: BLAS may sum a row otherwise in a product of fewer.
+            self._means = (self._state @ self._weights)[:_MEAN_ROWS]
         cos_h, sin_h, cos_g, sin_g = self._means[_TRIG]
-        mean = self._means[: self.n_states].copy()
-        mean[2] = math.atan2(sin_h, cos_h)
-        if self.n_states > 3:
-            mean[3] = math.atan2(sin_g, cos_g)
-        return mean
+        mean = np.array([self._means[0], self._means[1], math.atan2(sin_h, cos_h),
+                         math.atan2(sin_g, cos_g)])
+        return mean[: self.n_states]
 
     def covariance(self) -> NDArray[np.float64]:
         """Weighted covariance ``(n_states, n_states)`` about :meth:`estimate` (m, rad).
 
         Angle deviations are wrapped into (-pi, pi] before they are multiplied.
         """
-        deviation = self._state[: self.n_states] - self.estimate()[:, None]
+        deviation = self._state[_POSE[: self.n_states]] - self.estimate()[:, None]
         for row in _ANGLES[: self.n_states - 2]:
             deviation[row] = _wrap(deviation[row])
         return (deviation * self._weights) @ deviation.T
@@ -334,13 +338,13 @@ class MagneticParticleFilter:
 
     @property
     def particles(self) -> NDArray[np.float64]:
-        """Read-only ``(M, n_states)`` view of the particles (columns as :meth:`estimate`).
+        """Read-only ``(M, n_states)`` copy of the particles (columns as :meth:`estimate`).
 
         Headings are as propagated, not wrapped.
         """
-        view = self._state[: self.n_states].T
-        view.flags.writeable = False
-        return view
+        particles = self._state[_POSE[: self.n_states]].T
+        particles.flags.writeable = False
+        return particles
 
     @property
     def weights(self) -> NDArray[np.float64]:
