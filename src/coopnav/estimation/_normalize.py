@@ -25,7 +25,7 @@ import numpy as np
 # The kernels' blocks (a power of two, for add_block_max): numba's static schedule then gives
 # a thread the particles it has just moved and weighed, still in its core's cache. And
 # Cephes' ``exp``, which the propagation's wedge tests use too.
-from coopnav.estimation.kernels import BLOCK, EXP_P, EXP_Q, LN2_HIGH, LN2_LOW, LOG2_E
+from coopnav.estimation.kernels import BLOCK, exp_reduced
 
 #: Cephes' ``MINLOG = ln(2**-1022)``, below which ``exp`` is taken as 0.
 MIN_LOG = -7.08396418532264106224e2
@@ -59,18 +59,12 @@ def add_block_max(values, increments):
 def block_exp(log_w, peak, out):
     """``exp(log_w - peak)`` into ``out``, for ``log_w <= peak``; within two ulps of the C
     library's, 0 below :data:`MIN_LOG`."""
-    p0, p1, p2 = EXP_P
-    q0, q1, q2, q3 = EXP_Q
     powers = np.empty(log_w.size, dtype=np.int64)
     for q in range(log_w.size):
         value = log_w[q] - peak
         low = value < MIN_LOG
-        value = 0.0 if low else value
-        n = math.floor(value * LOG2_E + 0.5)
-        r = (value - n * LN2_HIGH) - n * LN2_LOW
-        rr = r * r
-        p = r * ((p0 * rr + p1) * rr + p2)
-        out[q] = 0.0 if low else 1.0 + 2.0 * p / ((((q0 * rr + q1) * rr + q2) * rr + q3) - p)
+        fraction, n = exp_reduced(0.0 if low else value)
+        out[q] = 0.0 if low else fraction
         powers[q] = (np.int64(n) + EXPONENT_BIAS) << MANTISSA_BITS
     scale = powers.view(np.float64)
     for q in range(log_w.size):

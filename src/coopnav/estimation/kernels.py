@@ -155,18 +155,25 @@ def normal_draw(key, draw):
 
 
 @numba.njit(inline="always", cache=True)
-def _exp_squeeze(x):
-    """``exp(x)`` for ``-7 <= x <= 0`` within two ulps (Cephes' ``exp``, as
-    :func:`coopnav.estimation._normalize.block_exp` has it, the power of two from
-    :data:`POWERS_OF_HALF`), in a loop the compiler vectorizes."""
+def exp_reduced(x):
+    """Cephes' ``exp(x) = f 2**n`` (Moshier, 1989), without its under- and overflow checks:
+    ``(f, n)``, ``f`` the Pade form on ``r = x - n ln 2``, ``|r| <= ln(2) / 2``, within two
+    ulps. Branch-free, for loops the compiler vectorizes."""
     p0, p1, p2 = EXP_P
     q0, q1, q2, q3 = EXP_Q
     n = math.floor(x * LOG2_E + 0.5)
     r = (x - n * LN2_HIGH) - n * LN2_LOW
     rr = r * r
     p = r * ((p0 * rr + p1) * rr + p2)
-    return (1.0 + 2.0 * p / ((((q0 * rr + q1) * rr + q2) * rr + q3) - p)) * POWERS_OF_HALF[
-        np.uint64(-n)]
+    return 1.0 + 2.0 * p / ((((q0 * rr + q1) * rr + q2) * rr + q3) - p), n
+
+
+@numba.njit(inline="always", cache=True)
+def _exp_squeeze(x):
+    """``exp(x)`` for ``-7 <= x <= 0`` within two ulps: :func:`exp_reduced`, the power of two
+    from :data:`POWERS_OF_HALF`."""
+    fraction, n = exp_reduced(x)
+    return fraction * POWERS_OF_HALF[np.uint64(-n)]
 
 
 @numba.njit(inline="always", cache=True)
