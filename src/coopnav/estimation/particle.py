@@ -52,8 +52,9 @@ LIKELIHOODS = ("gaussian", "student-t")
 
 _STATE_NAMES = ("x", "y", "heading", "gamma")
 _ANGLES = (2, 3)
-#: Rows of the particle array holding x, y, heading and gamma.
-_POSE = np.array([0, 1, 6, 7])
+#: Rows of the particle array holding heading and gamma, and x, y, heading and gamma.
+_HEADING, _GAMMA = 6, 7
+_POSE = np.array([0, 1, _HEADING, _GAMMA])
 #: Rows of the particle array holding cos heading, sin heading, cos gamma and sin gamma.
 _TRIG = slice(2, 6)
 #: The rows whose weighted means the estimate takes (x, y and the angles' cos and sin).
@@ -196,7 +197,7 @@ class MagneticParticleFilter:
         self._state = np.empty((8, m))
         draws = rng.standard_normal((4, m))
         self._state[_POSE] = np.array([*pose, 0.0])[:, None] + sigmas[:, None] * draws
-        heading, gamma = self._state[6], self._state[7]
+        heading, gamma = self._state[_HEADING], self._state[_GAMMA]
         self._state[_TRIG] = np.cos(heading), np.sin(heading), np.cos(gamma), np.sin(gamma)
         self._spare = np.empty_like(self._state)
         self._noise = np.empty((0, m))
@@ -235,9 +236,9 @@ class MagneticParticleFilter:
         key = np.uint64(self._rng.bit_generator.random_raw())
         self._means = None
         scale = self.settings.process_noise_scale
-        x, y, heading, gamma = (self._state[row] for row in _POSE)
-        kernels.propagate(x, y, heading, gamma, self._state[_TRIG], speed, yaw_rate,
-                          float(dt_s), key,
+        state = self._state
+        kernels.propagate(state[0], state[1], state[_HEADING], state[_GAMMA], state[_TRIG], speed,
+                          yaw_rate, float(dt_s), key,
                           scale * sigma_v_mps, scale * sigma_yaw_rate_rps,
                           self.settings.gamma_sigma_rad, self.with_gamma)
 
