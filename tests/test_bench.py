@@ -34,6 +34,7 @@ from coopnav.bench import (
 from coopnav.bench._breakdown import HOUR_S, timed_calls
 from coopnav.bench._gather import gather_sum, node_indices
 from coopnav.bench._machine import cpu_model
+from coopnav.bench._run import floor_ratios
 from coopnav.bench._scene import PAPER
 from coopnav.errors import CoopnavError
 
@@ -52,7 +53,8 @@ FIGURES = (
     "machine_two_process_scaling", "breakdown_wall_s_per_h", "breakdown_propagate_s_per_h",
     "breakdown_weigh_s_per_h", "breakdown_normalize_s_per_h", "breakdown_ekf_s_per_h",
     "breakdown_rest_s_per_h", "breakdown_propagate_median_us", "breakdown_weigh_median_us",
-    "breakdown_normalize_median_us", "breakdown_ekf_median_us",
+    "breakdown_normalize_median_us", "breakdown_ekf_median_us", "trial_tracked_floor_ratio",
+    "trial_per_vehicle_floor_ratio", "trial_n64_tracked_floor_ratio",
 )
 MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "numba_threads",
            "numba_version", "numpy_version", "python_version", "omp_wait_policy",
@@ -111,6 +113,22 @@ def test_quick_floor_is_the_kernels_times_the_filter_steps(quick_run):
     assert data["floor_trial_per_vehicle_s"] == pytest.approx(16 * data["floor_trial_tracked_s"])
     n64_ms = data["floor_propagate_ms"] + data["floor_weigh_n64_ms"]
     assert data["floor_trial_n64_tracked_s"] == pytest.approx(steps * n64_ms / 1e3, rel=1e-12)
+
+
+def test_quick_trials_over_their_floors(quick_run):
+    data, _ = quick_run
+    for trial in ("tracked", "per_vehicle", "n64_tracked"):
+        ratio = data[f"trial_{trial}_s"] / data[f"floor_trial_{trial}_s"]
+        assert data[f"trial_{trial}_floor_ratio"] == pytest.approx(ratio, rel=1e-15)
+        # No trial can beat the kernels it runs.
+        assert ratio > 1.0
+
+
+def test_floor_ratios_only_where_both_were_measured():
+    figures = {"trial_tracked_s": 12.0, "floor_trial_tracked_s": 4.0,
+               "trial_per_vehicle_s": 120.0}
+    assert floor_ratios(figures) == {"trial_tracked_floor_ratio": 3.0}
+    assert floor_ratios({}) == {}
 
 
 def test_quick_breakdown_parts_and_rest_add_up_to_the_flight(quick_run):

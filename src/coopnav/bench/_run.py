@@ -30,6 +30,21 @@ MEASUREMENTS: dict[str, Measurement] = {
     "startup": _flights.startup,
 }
 PARTS = tuple(MEASUREMENTS)
+#: Each trial figure and its kernels' floor (:func:`coopnav.bench._cases.kernel_floor`).
+FLOORS = {
+    "trial_tracked_s": "floor_trial_tracked_s",
+    "trial_per_vehicle_s": "floor_trial_per_vehicle_s",
+    "trial_n64_tracked_s": "floor_trial_n64_tracked_s",
+}
+
+
+def floor_ratios(figures: dict[str, Any]) -> dict[str, float]:
+    """Each trial's time over its kernels' floor measured in the same run,
+    ``trial_*_floor_ratio``: what the rest of the loop adds to the kernels, a figure that a
+    machine's faster or slower spell moves much less than the seconds (issue 7: these
+    machines are noisy). Only the trials whose floor was measured too."""
+    return {trial.removesuffix("_s") + "_floor_ratio": figures[trial] / figures[floor]
+            for trial, floor in FLOORS.items() if trial in figures and floor in figures}
 
 
 def parse_parts(text: str | None) -> tuple[str, ...]:
@@ -91,6 +106,7 @@ def run_bench(quick: bool = False, parts: Iterable[str] = PARTS,
         part_started = time.perf_counter()
         result.update(MEASUREMENTS[part](settings, log))
         log(f"bench: {part} done in {time.perf_counter() - part_started:.1f} s")
+    result.update(floor_ratios(result))
     result["bench_wall_s"] = time.perf_counter() - started
     result["machine"] = describe_machine()
     result["targets"] = judge_targets(result, quick)
