@@ -291,6 +291,31 @@ def test_copy_is_independent():
     assert twin.gate_probability == 0.99
 
 
+def test_same_state_holds_exactly_when_the_same_inputs_give_the_same_numbers():
+    ekf = RangingEKF(lane_poses(3), 0.3, 1e-4)
+    twin = ekf.copy()
+    assert ekf.same_state(twin) and twin.same_state(ekf)
+    for filter_ in (ekf, twin):
+        filter_.predict(np.full(3, 50.0), np.zeros(3), DT_S)
+    assert ekf.same_state(twin)  # the same step on the same state
+    twin.update_ranges([[0, 1]], [500.0], 1.0)
+    assert not ekf.same_state(twin)
+    ekf.update_ranges([[0, 1]], [500.0], 1.0)
+    assert ekf.same_state(twin)
+    counted = twin.copy()
+    counted.rejected_ranges += 1
+    assert not twin.same_state(counted)
+    dropped = twin.copy()
+    dropped.drop(2)
+    assert not twin.same_state(dropped) and not dropped.same_state(twin)
+    gated = RangingEKF(lane_poses(3), 0.3, 1e-4, gate_probability=0.99)
+    assert not RangingEKF(lane_poses(3), 0.3, 1e-4).same_state(gated)
+    # Bit for bit: -0.0 and 0.0 are equal numbers, not the same state.
+    signed = RangingEKF(lane_poses(3), 0.3, 1e-4)
+    signed.x[2] = -0.0
+    assert not RangingEKF(lane_poses(3), 0.3, 1e-4).same_state(signed)
+
+
 def test_ranges_carry_no_absolute_information():
     """Translating or rotating the initial estimate translates or rotates every later one."""
     flight = simulate_flight(4, 300, np.random.default_rng(6), bias_fraction=0.1)

@@ -16,6 +16,8 @@ the particle filter's weights too, and the group goes on without it. A UAV place
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -30,6 +32,20 @@ from coopnav.estimation.ekf import RangingEKF, authors_range_sigma, authors_stat
 from coopnav.estimation.particle import MagneticParticleFilter, ParticleFilterSettings
 from coopnav.maps import MagneticMap
 from coopnav.sensors import SensorModel
+
+
+class _Plan(NamedTuple):
+    """One UAV's EKF work in an exchange (:meth:`CooperativeEstimator._plan`): the UAVs to
+    drop, then ``(step, held entries or None, newest complete packet's entries)`` per packet."""
+
+    drops: tuple[int, ...]
+    packets: tuple[tuple[int, NDArray[np.void] | None, NDArray[np.void]], ...]
+
+    def signature(self) -> tuple[object, ...]:
+        """The plan as bytes: equal for two UAVs exactly when their EKFs would be given the
+        same inputs."""
+        return (self.drops, *((step, None if held is None else held.tobytes(), latest.tobytes())
+                              for step, held, latest in self.packets))
 
 
 class CooperativeEstimator:
@@ -73,12 +89,14 @@ class CooperativeEstimator:
         heading_sigma = np.deg2rad(config.filter.initial_sigma_heading_deg)
         start_sigma = max(config.trajectory.start_sigma_m, 1e-3)
         ekf_scale = config.filter.ekf_process_noise_scale
-        self._ekf = {i: RangingEKF(initial_poses, ekf_scale * sensors.sigma_v_mps,
-                                   ekf_scale * sensors.sigma_yaw_rate_rps,
-                                   initial_sigma_xy_m=start_sigma,
-                                   initial_sigma_heading_rad=heading_sigma,
-                                   gate_probability=config.filter.range_gate_probability)
-                     for i in self.filtering}
+        # One EKF for all: it is copied for a UAV only when that UAV's inputs first differ
+        # from those of the others sharing it (see on_exchange).
+        shared = RangingEKF(initial_poses, ekf_scale * sensors.sigma_v_mps,
+                            ekf_scale * sensors.sigma_yaw_rate_rps,
+                            initial_sigma_xy_m=start_sigma,
+                            initial_sigma_heading_rad=heading_sigma,
+                            gate_probability=config.filter.range_gate_probability)
+        self._ekf = dict.fromkeys(self.filtering, shared)
         generators = rng.spawn(len(self.filtering))
         settings = ParticleFilterSettings.from_config(config.filter)
         self._pf = {i: MagneticParticleFilter(
@@ -129,30 +147,29 @@ class CooperativeEstimator:
         Every UAV's EKF steps first, then every UAV's particle filter: the filters of
         different UAVs share nothing, and the EKFs' Python then runs back to back, in cache,
         not after each particle filter's kernels have swept it out (some 5 % of a per-vehicle
-        trial). The numbers are those of taking each UAV's filters in turn.
+        trial). UAVs whose EKFs are one object and whose stores give the same inputs (drops
+        and packets, byte for byte) step it once: per-vehicle, every store usually holds the
+        same packets, so the N EKFs are one until the stores differ, when the UAVs that
+        differ take a copy. The numbers are those of taking each UAV's filters in turn.
         """
         self._odometry.add(exchange.step, np.array(self._pending_speed),
                            np.array(self._pending_yaw))
         self._pending_speed, self._pending_yaw = [], []
-        steps: list[tuple[int, int, NDArray[np.float64], NDArray[np.float64]]] = []
+        plans = {i: self._plan(i) for i in self.filtering}
+        sharing: dict[tuple[object, ...], list[int]] = {}
+        for i, plan in plans.items():
+            sharing.setdefault((id(self._ekf[i]), *plan.signature()), []).append(i)
+        outputs: dict[int, list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]] = {}
+        for uavs in sharing.values():
+            outputs.update(self._crl(uavs, plans[uavs[0]]))
+        self._share_equal_ekfs()
         for i in self.filtering:
-            self._drop_silent(i)
-            newest = int(self._network.newest_complete[i])
-            if self._filter_step[i] < newest:
-                # The packets before the newest complete one were dropped by this step (the
-                # paper's rule): the filters take what the store held of them then.
-                store = self._network.store(i)
-                latest = store.entries(newest)
-                for step in range(self._filter_step[i] + 1, newest):
-                    steps.append(self._crl(i, step, store.dropped_entries(step), latest))
-                steps.append(self._crl(i, newest, latest, latest))
-                self._filter_step[i] = newest
-        for i, step, rel_xy, readings in steps:
-            self._cml(i, step, rel_xy, readings)
-            if self.per_vehicle and step == self._filter_step[i]:
+            for step, rel_xy, readings in outputs[i]:
+                self._cml(i, step, rel_xy, readings)
+            if self.per_vehicle and outputs[i]:
                 # Now, while the filter's particles are still in cache.
                 self.filter_poses[i] = self._pf[i].estimate()[:3]
-                self.filter_steps[i] = step
+                self.filter_steps[i] = self._filter_step[i]
         self._place()
         oldest = min(self._filter_step.values())
         self._odometry.forget_through(oldest)
@@ -182,30 +199,71 @@ class CooperativeEstimator:
         return [(i, event.time_s, event.kind) for i, pf in self._pf.items()
                 for event in pf.events]
 
-    def _drop_silent(self, uav: int) -> None:
-        """Drop from ``uav``'s EKF the UAVs its store has left out of the group."""
+    def _plan(self, uav: int) -> _Plan:
+        """What ``uav``'s EKF does in this exchange: drop the UAVs its store has left out of
+        the group, then step with each packet from its filter step to its store's newest
+        complete one. The packets before that one were dropped by this step (the paper's
+        rule): the filters take what the store held of them then."""
         ekf = self._ekf[uav]
         left_out = self._network.declared_lost[uav] >= 0
+        drops: tuple[int, ...] = ()
         if np.count_nonzero(left_out) > ekf.group_size - ekf.n_uavs:
-            for other in ekf.members[left_out[ekf.members]]:
-                ekf.drop(int(other))
+            drops = tuple(int(other) for other in ekf.members[left_out[ekf.members]])
+        newest = int(self._network.newest_complete[uav])
+        if self._filter_step[uav] >= newest:
+            return _Plan(drops, ())
+        store = self._network.store(uav)
+        latest = store.entries(newest)
+        packets = [(step, store.dropped_entries(step), latest)
+                   for step in range(self._filter_step[uav] + 1, newest)]
+        return _Plan(drops, (*packets, (newest, latest, latest)))
 
-    def _crl(self, uav: int, step: int, held: NDArray[np.void] | None,
-             latest: NDArray[np.void]) -> tuple[int, int, NDArray[np.float64],
-                                                NDArray[np.float64]]:
-        """The EKF's step on ``uav`` with packet D_step: ``held`` its entries there (those of
-        every UAV it counts when complete, some or none when the packet was dropped
-        incomplete), ``latest`` the newest complete packet, whose odometry stands in for
-        entries never received (0.2 s apart). Returns what the particle filter takes of it:
-        ``(uav, step, relative positions (N, 2), readings (N,))``."""
-        ekf = self._ekf[uav]
-        if held is None:
-            held = latest[:0]
-        group_speed, group_yaw_rate, readings, pairs, ranges, sigma = filter_inputs(
-            self.n, latest, held, self._range_sigma)
-        ekf.predict_and_update(group_speed, group_yaw_rate, self._radio_dt, self._state_noise,
-                               pairs, ranges, sigma)
-        return uav, step, ekf.relative_positions(uav), readings
+    def _crl(self, uavs: list[int], plan: _Plan
+             ) -> dict[int, list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]]:
+        """The EKF's steps of ``plan`` on the EKF that ``uavs`` share. A packet's ``held``
+        entries are those of every UAV it counts when complete, some or none when it was
+        dropped incomplete; the newest complete packet's odometry stands in for entries never
+        received (0.2 s apart). Returns, per UAV, what the particle filter takes of each step:
+        ``(step, relative positions (N, 2), readings (N,))``."""
+        outputs: dict[int, list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]] = {
+            uav: [] for uav in uavs}
+        if not plan.drops and not plan.packets:
+            return outputs
+        ekf = self._own_ekf(uavs)
+        for other in plan.drops:
+            ekf.drop(other)
+        for step, held, latest in plan.packets:
+            group_speed, group_yaw_rate, readings, pairs, ranges, sigma = filter_inputs(
+                self.n, latest, latest[:0] if held is None else held, self._range_sigma)
+            ekf.predict_and_update(group_speed, group_yaw_rate, self._radio_dt,
+                                   self._state_noise, pairs, ranges, sigma)
+            for uav in uavs:
+                outputs[uav].append((step, ekf.relative_positions(uav), readings))
+                self._filter_step[uav] = step
+        return outputs
+
+    def _share_equal_ekfs(self) -> None:
+        """Let UAVs whose EKFs are at the same filter step in the same state share one again
+        (their stores gave them the same packets, but at different exchanges). EKFs are
+        compared in full only when their filter step and state vector match."""
+        kept: dict[tuple[int, bytes], RangingEKF] = {}
+        chosen: dict[int, RangingEKF] = {}
+        for i in self.filtering:
+            ekf = self._ekf[i]
+            if id(ekf) not in chosen:
+                other = kept.setdefault((self._filter_step[i], ekf.x.tobytes()), ekf)
+                chosen[id(ekf)] = other if other is ekf or other.same_state(ekf) else ekf
+            self._ekf[i] = chosen[id(ekf)]
+
+    def _own_ekf(self, uavs: list[int]) -> RangingEKF:
+        """The EKF of ``uavs``, copied first if UAVs outside them share it too (they keep
+        the original)."""
+        ekf = self._ekf[uavs[0]]
+        if sum(other is ekf for other in self._ekf.values()) > len(uavs):
+            ekf = ekf.copy()
+            for uav in uavs:
+                self._ekf[uav] = ekf
+        return ekf
 
     def _cml(self, uav: int, step: int, rel_xy: NDArray[np.float64],
              readings: NDArray[np.float64]) -> None:

@@ -185,6 +185,21 @@ class RangingEKF:
         self._index = np.full(self.group_size, -1)
         self._index[self.members] = np.arange(self.members.size)
 
+    def same_state(self, other: RangingEKF) -> bool:
+        """Whether ``other`` holds this filter's state, settings and counters bit for bit, so
+        that the same inputs would give both the same numbers from now on."""
+        if vars(self).keys() != vars(other).keys():
+            return False
+        for name, value in vars(self).items():
+            theirs = vars(other)[name]
+            if isinstance(value, np.ndarray):
+                if not (value.dtype == theirs.dtype and value.shape == theirs.shape
+                        and value.tobytes() == theirs.tobytes()):
+                    return False
+            elif value != theirs:
+                return False
+        return True
+
     def _by_uav(self, rows: NDArray[np.float64]) -> NDArray[np.float64]:
         """Per-member rows as per-UAV rows of the group, NaN for the UAVs dropped."""
         if self.members.size == self.group_size:
