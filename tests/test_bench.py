@@ -141,13 +141,14 @@ def test_quick_breakdown_parts_and_rest_add_up_to_the_flight(quick_run):
     assert total + data["breakdown_rest_s_per_h"] == pytest.approx(
         data["breakdown_wall_s_per_h"], rel=1e-9)
     calls = settings["calls"]
-    # Every filter step propagates and takes the EKF's step (predict and range update in one
-    # call); a step with readings also weighs and normalizes once. The 16 filters run a few
-    # radio steps behind (the packets' lag), so they take fewer steps than the flight.
+    # Every filter step propagates; a step with readings also weighs and normalizes once. The
+    # 16 filters run a few radio steps behind (the packets' lag), so they take fewer steps
+    # than the flight. Their stores hold the same packets, so the 16 EKFs step as one, once
+    # or twice a radio step (predict and range update in one call), not once a filter step.
     steps = round(QUICK.breakdown_duration_s * PAPER.sensors.range_rate_hz)
     assert 0.8 * 16 * steps <= calls["propagate"] <= 16 * steps
     assert calls["normalize"] == calls["weigh"] <= calls["propagate"]
-    assert calls["ekf"] == calls["propagate"]
+    assert 0.8 * steps <= calls["ekf"] <= 2 * steps
     for part in parts:
         per_call_s = data[f"breakdown_{part}_median_us"] * 1e-6
         # The median call, times the calls, against the part's total (scaled to the hour):
