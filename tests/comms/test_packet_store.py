@@ -179,3 +179,32 @@ def test_a_dropped_packet_keeps_what_the_store_held_until_the_next_step(payloads
         before = {(uav, k): network.store(uav).entries(k)
                   for uav in range(n) for k in network.store(uav).steps()}
     assert drops > 50
+
+
+@pytest.mark.parametrize("payloads", [False, True])
+def test_reads_are_the_steps_own_shared_by_stores_that_hold_the_same(payloads):
+    """Each step's reads give that step's entries (slots are reused as packets drop), are
+    read-only, and stores holding the same entries share one read (without payloads; with
+    them each store has its own decoded copies)."""
+    n = 6
+    network = CommsNetwork(make_schedule("paper", n), payloads=payloads)
+    rng = np.random.default_rng(9)
+    sent, shared = [], 0
+    for _ in range(40):
+        sent.append(random_entries(rng, network.partners()))
+        network.step(sent[-1])
+        reads: dict[tuple[int, bytes], np.ndarray] = {}
+        for uav in range(n):
+            store = network.store(uav)
+            for k in store.steps():
+                entries = store.entries(k)
+                held = np.flatnonzero(store.holds(k))
+                assert entries.tobytes() == sent[k][held].tobytes(), (uav, k)
+                assert not entries.flags.writeable
+                key = (k, held.tobytes())
+                if key in reads:
+                    assert (reads[key] is entries) != payloads, (uav, k)
+                    shared += 1
+                reads.setdefault(key, entries)
+    assert len(network._steps) < 40  # the slots were reused
+    assert shared > 100

@@ -145,6 +145,9 @@ class CommsNetwork:
         self._dropped_uav = np.zeros(0, dtype=np.intp)
         self._dropped_step = np.zeros(0, dtype=np.int64)
         self._dropped_held = np.zeros((0, len(self._full)), dtype=np.uint64)
+        # The entries read from the stores since the last step, by slot, store (with
+        # payloads) and bitmask: the stores of a group usually hold the same packets.
+        self._reads: dict[tuple[int, int, bytes], NDArray[np.void]] = {}
         self._allocate(_INITIAL_WINDOW)
 
     def _allocate(self, window: int) -> None:
@@ -219,6 +222,7 @@ class CommsNetwork:
             :func:`make_entries`); ``None`` tracks holdings only (values are NaN).
         """
         links = self.links()
+        self._reads = {}
         slot = self._open_slot(self.step_index)
         if entries is None:
             own = np.zeros(self.n, dtype=ENTRY_DTYPE)
@@ -287,6 +291,18 @@ class CommsNetwork:
         order = np.argsort(self._steps)
         return [(int(self._steps[slot]), values[slot, self._held_mask(slot, uav)])
                 for slot in order if self._steps[slot] >= 0 and self._held[slot, uav].any()]
+
+    def _read(self, slot: int, uav: int, words: NDArray[np.uint64]) -> NDArray[np.void]:
+        """The entries of ``slot`` that the bitmask ``words`` marks, as UAV ``uav``'s store
+        holds them; read-only, and read once a step for all the stores that hold them."""
+        key = (slot, uav if self.payloads else -1, words.tobytes())
+        entries = self._reads.get(key)
+        if entries is None:
+            mask = self._bits(words)
+            entries = self._copies[slot, uav, mask] if self.payloads else self._truth[slot, mask]
+            entries.flags.writeable = False
+            self._reads[key] = entries
+        return entries
 
     def _held_mask(self, slot: int, uav: int) -> NDArray[np.bool_]:
         return self._bits(self._held[slot, uav])
@@ -376,7 +392,8 @@ class PacketStore:
         return bool(self.holds(step)[self.network.members(self.uav)].all())
 
     def entries(self, step: int) -> NDArray[np.void]:
-        """The held entries of step ``step`` (:data:`ENTRY_DTYPE`, by UAV), possibly none.
+        """The held entries of step ``step`` (:data:`ENTRY_DTYPE`, by UAV, read-only),
+        possibly none.
 
         With ``payloads=True`` these are the UAV's decoded copies; otherwise the measured
         records, masked to what the UAV holds (the tests show the two agree).
@@ -384,24 +401,17 @@ class PacketStore:
         slot = self._slot(step)
         if slot is None:
             return np.zeros(0, dtype=ENTRY_DTYPE)
-        mask = self.network._held_mask(slot, self.uav)
-        if self.network.payloads:
-            return self.network._copies[slot, self.uav, mask]
-        return self.network._truth[slot, mask]
+        return self.network._read(slot, self.uav, self.network._held[slot, self.uav])
 
     def dropped_entries(self, step: int) -> NDArray[np.void] | None:
         """The entries this store held of packet D_step when the last step dropped it (older
-        than a newer complete packet), or ``None`` if the last step dropped no such packet
-        here. Until the next step they are still in the slot of ``step``."""
+        than a newer complete packet, read-only), or ``None`` if the last step dropped no
+        such packet here. Until the next step they are still in the slot of ``step``."""
         net = self.network
         found = np.flatnonzero((net._dropped_uav == self.uav) & (net._dropped_step == step))
         if not found.size:
             return None
-        mask = net._bits(net._dropped_held[found[0]])
-        slot = step % len(net._steps)
-        if net.payloads:
-            return net._copies[slot, self.uav, mask]
-        return net._truth[slot, mask]
+        return net._read(step % len(net._steps), self.uav, net._dropped_held[found[0]])
 
     def newest_complete(self) -> tuple[int, NDArray[np.void]] | None:
         """``(k, entries)`` of the newest complete packet, or ``None`` before the first."""
