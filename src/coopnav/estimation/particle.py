@@ -59,8 +59,6 @@ _POSE = np.array([0, 1, _HEADING, _GAMMA])
 _TRIG = slice(2, 6)
 #: The rows whose weighted means the estimate takes (x, y and the angles' cos and sin).
 _MEAN_ROWS = 6
-#: One or more rows of the particle array.
-_Rows = NDArray[np.float64]
 
 
 class FilterEvent(NamedTuple):
@@ -202,7 +200,6 @@ class MagneticParticleFilter:
         heading, gamma = self._state[_HEADING], self._state[_GAMMA]
         self._state[_TRIG] = np.cos(heading), np.sin(heading), np.cos(gamma), np.sin(gamma)
         self._spare = np.empty_like(self._state)
-        self._view_rows()
         self._noise = np.empty((0, m))
         self._log_likelihood = np.empty(m)
         self._log_w = np.full(m, -math.log(m))
@@ -239,7 +236,9 @@ class MagneticParticleFilter:
         key = np.uint64(self._rng.bit_generator.random_raw())
         self._means = None
         scale = self.settings.process_noise_scale
-        kernels.propagate(*self._moved, speed, yaw_rate, float(dt_s), key,
+        state = self._state
+        kernels.propagate(state[0], state[1], state[_HEADING], state[_GAMMA], state[_TRIG], speed,
+                          yaw_rate, float(dt_s), key,
                           scale * sigma_v_mps, scale * sigma_yaw_rate_rps,
                           self.settings.gamma_sigma_rad, self.with_gamma)
 
@@ -276,19 +275,22 @@ class MagneticParticleFilter:
             1.0 if student_t else 0.5, nu if student_t else 1.0)
         if not readings.size:
             return
+        x, y = self._state[:2]
+        cos_gamma, sin_gamma = self._state[_TRIG][2:]
         if student_t:
-            kernels.log_likelihood_student_t(*self._weighed, rel, readings, factors,
+            kernels.log_likelihood_student_t(x, y, cos_gamma, sin_gamma, rel, readings, factors,
                                              0.5 * (nu + 1.0), *self._grid_args,
                                              self._log_likelihood)
         else:
-            kernels.log_likelihood(*self._weighed, rel, readings, factors, *self._grid_args,
-                                   self._log_likelihood)
+            kernels.log_likelihood(x, y, cos_gamma, sin_gamma, rel, readings, factors,
+                                   *self._grid_args, self._log_likelihood)
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights
         # stay for a re-spread, which resamples by them.
         log_w = self._log_likelihood
         weights = self._spare_weights
         means = np.empty(_MEAN_ROWS)
-        log_normalizer, ess = normalize_in_place(self._log_w, log_w, weights, self._averaged,
+        log_normalizer, ess = normalize_in_place(self._log_w, log_w, weights,
+                                                 self._state[:_MEAN_ROWS],
                                                  means)
         if not math.isfinite(log_normalizer):
             self._respread(time_s, "no-likelihood")
@@ -359,18 +361,6 @@ class MagneticParticleFilter:
 
     # -- internals ---------------------------------------------------------------------------
 
-    def _view_rows(self) -> None:
-        """The views of the state's rows that the kernels take, made once per state array:
-        the propagation's (x, y, heading, gamma and their cos and sin), the weighing's (x, y,
-        cos and sin of gamma) and the weighted means' (:data:`_MEAN_ROWS`)."""
-        state = self._state
-        self._moved: tuple[_Rows, _Rows, _Rows, _Rows, _Rows] = (
-            state[0], state[1], state[_HEADING], state[_GAMMA], state[_TRIG])
-        cos_gamma, sin_gamma = state[_TRIG][2:]
-        self._weighed: tuple[_Rows, _Rows, _Rows, _Rows] = (state[0], state[1], cos_gamma,
-                                                            sin_gamma)
-        self._averaged = state[:_MEAN_ROWS]
-
     def _standard_normals(self, rows: int) -> NDArray[np.float64]:
         """``(rows, M)`` fresh standard normals in a reused buffer."""
         if self._noise.shape[0] < rows:
@@ -383,7 +373,6 @@ class MagneticParticleFilter:
         indices = self._resample(self._weights, self._rng)
         np.take(self._state, indices, axis=1, out=self._spare)
         self._state, self._spare = self._spare, self._state
-        self._view_rows()
         m = self.settings.n_particles
         self._log_w.fill(-math.log(m))
         self._weights.fill(1.0 / m)
