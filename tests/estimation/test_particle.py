@@ -1,6 +1,8 @@
 """The CML particle filter: it localizes on a map, groups help, it survives divergence."""
 
+import copy
 import math
+import pickle
 from dataclasses import dataclass, replace
 
 import numba
@@ -152,6 +154,24 @@ def _step(pf, field_map, k, offset_nt=0.0, rel=((0.0, 0.0),)):
 def _position_sigma_m(pf):
     covariance = pf.covariance()
     return math.sqrt(0.5 * (covariance[0, 0] + covariance[1, 1]))
+
+
+@pytest.mark.parametrize("clone", [copy.deepcopy, lambda pf: pickle.loads(pickle.dumps(pf))],
+                         ids=["deepcopy", "pickle"])
+def test_a_copied_filter_goes_on_as_the_original_would_and_alone(field_map, clone):
+    pf = _filter(field_map, sigma_xy_m=30.0)
+    for k in range(3):
+        _step(pf, field_map, k)
+    twin = clone(pf)
+    before = pf.particles.copy()
+    for k in range(3, 8):
+        _step(twin, field_map, k)
+    np.testing.assert_array_equal(pf.particles, before)  # the original is left alone
+    for k in range(3, 8):
+        _step(pf, field_map, k)
+    np.testing.assert_array_equal(twin.particles, pf.particles)
+    np.testing.assert_array_equal(twin.weights, pf.weights)
+    np.testing.assert_array_equal(twin.estimate(), pf.estimate())
 
 
 def test_readings_that_contradict_the_map_are_survived(field_map):
