@@ -57,6 +57,7 @@ _HEADING, _GAMMA = 6, 7
 _POSE = np.array([0, 1, _HEADING, _GAMMA])
 #: Rows of the particle array holding cos heading, sin heading, cos gamma and sin gamma.
 _TRIG = slice(2, 6)
+_COS_GAMMA, _SIN_GAMMA = 4, 5
 #: The rows whose weighted means the estimate takes (x, y and the angles' cos and sin).
 _MEAN_ROWS = 6
 
@@ -275,8 +276,9 @@ class MagneticParticleFilter:
             1.0 if student_t else 0.5, nu if student_t else 1.0)
         if not readings.size:
             return
-        x, y = self._state[:2]
-        cos_gamma, sin_gamma = self._state[_TRIG][2:]
+        # Rows by integer index: unpacking a slice of them costs a microsecond more a step.
+        state = self._state
+        x, y, cos_gamma, sin_gamma = state[0], state[1], state[_COS_GAMMA], state[_SIN_GAMMA]
         if student_t:
             kernels.log_likelihood_student_t(x, y, cos_gamma, sin_gamma, rel, readings, factors,
                                              0.5 * (nu + 1.0), *self._grid_args,
@@ -317,10 +319,9 @@ class MagneticParticleFilter:
         if self._means is None:
             # All rows: BLAS may sum a row otherwise in a product of fewer.
             self._means = (self._state @ self._weights)[:_MEAN_ROWS]
-        cos_h, sin_h, cos_g, sin_g = self._means[_TRIG]
-        mean = np.array([self._means[0], self._means[1], math.atan2(sin_h, cos_h),
-                         math.atan2(sin_g, cos_g)])
-        return mean[: self.n_states]
+        x, y, cos_h, sin_h, cos_g, sin_g = self._means.tolist()
+        mean = [x, y, math.atan2(sin_h, cos_h), math.atan2(sin_g, cos_g)]
+        return np.array(mean[: self.n_states])
 
     def covariance(self) -> NDArray[np.float64]:
         """Weighted covariance ``(n_states, n_states)`` about :meth:`estimate` (m, rad).
