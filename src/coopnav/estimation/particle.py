@@ -57,6 +57,7 @@ _HEADING, _GAMMA = 6, 7
 _POSE = np.array([0, 1, _HEADING, _GAMMA])
 #: Rows of the particle array holding cos heading, sin heading, cos gamma and sin gamma.
 _TRIG = slice(2, 6)
+#: Rows of the particle array holding cos gamma and sin gamma (the weighing's).
 _COS_GAMMA, _SIN_GAMMA = 4, 5
 #: The rows whose weighted means the estimate takes (x, y and the angles' cos and sin).
 _MEAN_ROWS = 6
