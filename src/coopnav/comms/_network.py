@@ -287,19 +287,23 @@ class CommsNetwork:
         return encode_message(uav, self._packets_of(uav))
 
     def _packets_of(self, uav: int) -> list[Packet]:
-        values = self._copies[:, uav] if self.payloads else self._truth
         order = np.argsort(self._steps)
-        return [(int(self._steps[slot]), values[slot, self._held_mask(slot, uav)])
+        return [(int(self._steps[slot]), self._masked(slot, uav, self._held[slot, uav]))
                 for slot in order if self._steps[slot] >= 0 and self._held[slot, uav].any()]
 
-    def _read(self, slot: int, uav: int, words: NDArray[np.uint64]) -> NDArray[np.void]:
+    def _masked(self, slot: int, uav: int, words: NDArray[np.uint64]) -> NDArray[np.void]:
         """The entries of ``slot`` that the bitmask ``words`` marks, as UAV ``uav``'s store
-        holds them; read-only, and read once a step for all the stores that hold them."""
+        holds them: its decoded copies with payloads, else the measured records."""
+        mask = self._bits(words)
+        return self._copies[slot, uav, mask] if self.payloads else self._truth[slot, mask]
+
+    def _read(self, slot: int, uav: int, words: NDArray[np.uint64]) -> NDArray[np.void]:
+        """:meth:`_masked`, read-only, and read once a step for all the stores that hold the
+        same entries."""
         key = (slot, uav if self.payloads else -1, words.tobytes())
         entries = self._reads.get(key)
         if entries is None:
-            mask = self._bits(words)
-            entries = self._copies[slot, uav, mask] if self.payloads else self._truth[slot, mask]
+            entries = self._masked(slot, uav, words)
             entries.flags.writeable = False
             self._reads[key] = entries
         return entries
