@@ -22,6 +22,7 @@ from coopnav.bench._flights import TRIAL_UAVS, warmed_trial
 from coopnav.bench._scene import SEED
 from coopnav.bench._settings import BenchSettings, Log
 from coopnav.estimation import _ekf_kernels, kernels, particle
+from coopnav.estimation._parallel import chosen_layout
 from coopnav.simulation import run_trial
 
 #: The compiled calls timed, by part: the module attribute each is called through.
@@ -69,7 +70,9 @@ def _timer(function: Callable[..., Any], into: list[float]) -> Callable[..., Any
 
 def trial_breakdown(settings: BenchSettings, log: Log) -> dict[str, Any]:
     """A per-vehicle flight of ``breakdown_duration_s`` (N = 16, the trials' particles) with
-    the filters' compiled calls timed (:data:`TIMED`).
+    the filters' compiled calls timed (:data:`TIMED`), one filter at a time on numba's
+    threads (the ``kernel`` layout of :mod:`coopnav.estimation._parallel`), so that no two
+    timed calls overlap.
 
     Figures, each scaled to an hour of flight: the wall time, the time in each part's calls,
     and the rest (the wall time less the parts: the filters' Python, the packet stores, the
@@ -80,7 +83,7 @@ def trial_breakdown(settings: BenchSettings, log: Log) -> dict[str, Any]:
     particles = settings.trial_particles
     config, navigation_map = warmed_trial(TRIAL_UAVS, "per-vehicle", duration_s, particles)
     log(f"  per-vehicle flight of {duration_s:g} s, calls timed")
-    with timed_calls(TIMED) as times:
+    with chosen_layout("kernel"), timed_calls(TIMED) as times:
         start = time.perf_counter()
         run_trial(config, SEED, navigation_map)
         wall_s = time.perf_counter() - start

@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from coopnav.bench import _breakdown, _cases, _flights
+from coopnav.bench import _breakdown, _cases, _flights, _loaded
 from coopnav.bench._machine import describe_machine
 from coopnav.bench._settings import FULL, QUICK, BenchSettings, Log
 from coopnav.bench._targets import judge_targets
@@ -25,6 +25,7 @@ MEASUREMENTS: dict[str, Measurement] = {
     "ekf": _cases.ekf_step,
     "floor": _cases.kernel_floor,
     "trials": _flights.trials,
+    "loaded": _loaded.loaded_trials,
     "breakdown": _breakdown.trial_breakdown,
     "mc": _flights.monte_carlo,
     "startup": _flights.startup,

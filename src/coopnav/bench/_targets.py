@@ -1,4 +1,4 @@
-"""The performance targets of issue 7, judged against a full run's figures."""
+"""The performance targets of issues 7 and 18, judged against a full run's figures."""
 
 from __future__ import annotations
 
@@ -27,7 +27,8 @@ class Target(NamedTuple):
         return bool(_COMPARE[self.op](value, self.limit))
 
 
-#: Targets on the 2-core development machine (issue 7, "Targets on this 2-core machine").
+#: Targets on the 2-core development machine (issue 7, "Targets on this 2-core machine";
+#: issue 18, the trials beside other programs).
 TARGETS = (
     Target("kernel_updates_per_s", ">=", 6e8),
     Target("kernel_speedup", ">=", 30.0),
@@ -37,6 +38,9 @@ TARGETS = (
     Target("mc_speedup_2_workers", ">=", 1.8),
     Target("peak_rss_mb", "<=", 1500.0),
     Target("startup_s", "<=", 3.0),
+    Target("trial_tracked_loaded_slowdown", "<=", 1.6),
+    Target("trial_per_vehicle_loaded_slowdown", "<=", 1.6),
+    Target("trial_tracked_low_priority_slowdown", "<=", 1.3),
 )
 
 

@@ -111,7 +111,7 @@ def block_sums(w, state, start, out):
         out[2 + r] = fold_sum(terms, size, partial)
 
 
-@numba.njit(parallel=True, error_model="numpy", cache=True)
+@numba.njit(parallel=True, nogil=True, error_model="numpy", cache=True)
 def normalize_in_place(log_prior, log_w, weights, state, means):
     """Add the prior log-weights to the update's and normalize the sum in place; return
     ``(log_normalizer, ess)``.

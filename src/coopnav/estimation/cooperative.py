@@ -25,6 +25,7 @@ from coopnav.comms import CommsNetwork
 from coopnav.config import Config
 from coopnav.estimation._filter_inputs import filter_inputs
 from coopnav.estimation._odometry_log import OdometryLog
+from coopnav.estimation._parallel import filter_governor, filter_pool
 from coopnav.estimation._placement import place_group
 from coopnav.estimation.base import Exchange
 from coopnav.estimation.dead_reckoning import motion_model
@@ -112,6 +113,10 @@ class CooperativeEstimator:
             self._state_noise = None
             self._range_sigma = sensors.sigma_range_m
         self._filter_step = dict.fromkeys(self.filtering, -1)
+        # Several filters step at once on a pool of threads; one filter's kernels (tracked)
+        # on a thread count that follows their measured speed.
+        self._pool = filter_pool(len(self.filtering))
+        self._governor = filter_governor()
         self._odometry = OdometryLog()
         self._pending_speed: list[NDArray[np.float64]] = []
         self._pending_yaw: list[NDArray[np.float64]] = []
@@ -150,7 +155,10 @@ class CooperativeEstimator:
         trial). UAVs whose EKFs are one object and whose stores give the same inputs (drops
         and packets, byte for byte) step it once: per-vehicle, every store usually holds the
         same packets, so the N EKFs are one until the stores differ, when the UAVs that
-        differ take a copy. The numbers are those of taking each UAV's filters in turn.
+        differ take a copy. The particle filters of several UAVs step at once on a pool of
+        threads, one filter's on the governed threads of its kernels
+        (:mod:`coopnav.estimation._parallel`). The numbers are those of taking each UAV's
+        filters in turn.
         """
         self._odometry.add(exchange.step, np.array(self._pending_speed),
                            np.array(self._pending_yaw))
@@ -163,13 +171,11 @@ class CooperativeEstimator:
         for uavs in sharing.values():
             outputs.update(self._crl(uavs, plans[uavs[0]]))
         self._share_equal_ekfs()
-        for i in self.filtering:
-            for step, rel_xy, readings in outputs[i]:
-                self._cml(i, step, rel_xy, readings)
-            if self.per_vehicle and outputs[i]:
-                # Now, while the filter's particles are still in cache.
-                self.filter_poses[i] = self._pf[i].estimate()[:3]
-                self.filter_steps[i] = self._filter_step[i]
+        if self.per_vehicle:
+            self._pool.map(lambda i: self._cml_steps(i, outputs[i]), self.filtering)
+        else:
+            with self._governor.steps(len(outputs[self.tracked])):
+                self._cml_steps(self.tracked, outputs[self.tracked])
         self._place()
         oldest = min(self._filter_step.values())
         self._odometry.forget_through(oldest)
@@ -264,6 +270,17 @@ class CooperativeEstimator:
             for uav in uavs:
                 self._ekf[uav] = ekf
         return ekf
+
+    def _cml_steps(self, uav: int,
+                   steps: list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]) -> None:
+        """``uav``'s particle filter over the steps :meth:`_crl` gave it; per-vehicle, its
+        estimate then, while its particles are in cache. Touches only ``uav``'s filter and
+        rows, so the filters of different UAVs may step at once."""
+        for step, rel_xy, readings in steps:
+            self._cml(uav, step, rel_xy, readings)
+        if self.per_vehicle and steps:
+            self.filter_poses[uav] = self._pf[uav].estimate()[:3]
+            self.filter_steps[uav] = self._filter_step[uav]
 
     def _cml(self, uav: int, step: int, rel_xy: NDArray[np.float64],
              readings: NDArray[np.float64]) -> None:

@@ -275,7 +275,7 @@ def standard_normals(key, out):
             out[d, p] = normal_draw(key, p * rows + d)
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, nogil=True, cache=True)
 def log_likelihood(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_two_sigma2,
                    values, columns, shift, x0, y0, inv_dx, inv_dy, out):
     """Log-likelihood of the group's magnetic readings for every particle, into ``out``.
@@ -375,7 +375,7 @@ def log_likelihood(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_two_sigma
             out[start + q] = -math.inf if (outside[q] > 0.0 or math.isnan(value)) else value
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, nogil=True, cache=True)
 def log_likelihood_student_t(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv_nu_sigma2,
                              half_nu_plus_one, values, columns, shift, x0, y0, inv_dx, inv_dy,
                              out):
@@ -454,7 +454,7 @@ def log_likelihood_student_t(px, py, cos_gamma, sin_gamma, rel_xy, readings, inv
             out[start + q] = -math.inf if (outside[q] > 0.0 or math.isnan(value)) else value
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, nogil=True, cache=True)
 def propagate(px, py, ph, pg, trig, speed, yaw_rate, dt, key, sigma_v, sigma_w, sigma_gamma,
               step_gamma):
     """Move every particle in place through ``K`` odometry samples, then step ``gamma``.
