@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 import time
 import types
 from pathlib import Path
@@ -33,6 +36,7 @@ from coopnav.bench import (
 )
 from coopnav.bench._breakdown import HOUR_S, timed_calls
 from coopnav.bench._gather import gather_sum, node_indices
+from coopnav.bench._loaded import competitors, last_core
 from coopnav.bench._machine import cpu_model
 from coopnav.bench._run import floor_ratios
 from coopnav.bench._scene import PAPER
@@ -55,6 +59,10 @@ FIGURES = (
     "breakdown_rest_s_per_h", "breakdown_propagate_median_us", "breakdown_weigh_median_us",
     "breakdown_normalize_median_us", "breakdown_ekf_median_us", "trial_tracked_floor_ratio",
     "trial_per_vehicle_floor_ratio", "trial_n64_tracked_floor_ratio",
+    "trial_tracked_idle_s", "trial_tracked_loaded_s", "trial_tracked_loaded_slowdown",
+    "trial_per_vehicle_idle_s", "trial_per_vehicle_loaded_s",
+    "trial_per_vehicle_loaded_slowdown", "trial_tracked_low_priority_s",
+    "trial_tracked_low_priority_slowdown",
 )
 MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "numba_threads",
            "numba_version", "numpy_version", "python_version", "omp_wait_policy",
@@ -287,7 +295,9 @@ def test_judge_targets_compares_each_present_figure():
 def test_targets_are_the_issues():
     assert {t.figure for t in TARGETS} == {
         "kernel_updates_per_s", "kernel_speedup", "trial_tracked_s", "trial_per_vehicle_s",
-        "trial_n64_tracked_s", "mc_speedup_2_workers", "peak_rss_mb", "startup_s"}
+        "trial_n64_tracked_s", "mc_speedup_2_workers", "peak_rss_mb", "startup_s",
+        "trial_tracked_loaded_slowdown", "trial_per_vehicle_loaded_slowdown",
+        "trial_tracked_low_priority_slowdown"}
     assert Target("startup_s", "<=", 3.0).met(3.0)
     assert not Target("startup_s", "<=", 3.0).met(3.01)
     assert Target("kernel_updates_per_s", ">=", 6e8).describe() == ">= 6e+08"
@@ -317,3 +327,66 @@ def test_only_runs_the_named_parts():
     assert "ekf_step_ms" in result.stdout
     assert "kernel_updates_per_s" not in result.stdout
     assert "bench: ekf" in result.stderr
+
+
+# -- the competitors of the loaded trials (issue 18) -------------------------------------------
+
+
+def _wait_for(condition, timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_competitors_run_at_their_priority_on_their_core_and_always_stop():
+    core = last_core()
+    with competitors(2, nice=7, core=core) as started:
+        assert len(started) == 2 and all(p.poll() is None for p in started)
+        assert _wait_for(lambda: all(os.getpriority(os.PRIO_PROCESS, p.pid) == 7
+                                     for p in started))
+        if hasattr(os, "sched_getaffinity"):
+            assert _wait_for(lambda: all(os.sched_getaffinity(p.pid) == {core}
+                                         for p in started))
+    assert all(p.poll() is not None for p in started)
+    for error in (RuntimeError("a trial failed"), KeyboardInterrupt()):
+        with pytest.raises(type(error)), competitors(1) as started:
+            raise error
+        assert started[0].poll() is not None
+
+
+def test_a_competitor_ends_when_the_bench_is_killed_outright():
+    parent = subprocess.Popen(
+        [sys.executable, "-c", "import time\nfrom coopnav.bench._loaded import competitors\n"
+         "with competitors(1) as started:\n    print(started[0].pid, flush=True)\n"
+         "    time.sleep(600)\n"], stdout=subprocess.PIPE, text=True)
+    assert parent.stdout is not None
+    pid = int(parent.stdout.readline())
+    parent.kill()
+    parent.wait()
+
+    def gone() -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        # A zombie of a dead parent is reaped by init; its state says it has ended.
+        stat = Path(f"/proc/{pid}/stat")
+        return stat.exists() and stat.read_text().split(") ")[-1].startswith("Z")
+
+    assert _wait_for(gone), Path(f"/proc/{pid}/stat").read_text()
+
+
+def test_quick_run_leaves_no_competitor_behind(quick_run):
+    spinning = [path for path in Path("/proc").glob("[0-9]*/cmdline")
+                if _reads(path) and b"os.getppid() == parent" in _reads(path)]
+    assert spinning == []
+
+
+def _reads(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError:
+        return b""

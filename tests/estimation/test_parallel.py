@@ -206,9 +206,8 @@ def test_the_layouts_choose_the_governors(monkeypatch):
         layout()
     monkeypatch.delenv(LAYOUT_VARIABLE)
     assert layout() == "adaptive"
-    with pytest.raises(ValueError, match="not a layout"):
-        with chosen_layout("fast"):
-            pass
+    with pytest.raises(ValueError, match="not a layout"), chosen_layout("fast"):
+        pass
     assert LAYOUT_VARIABLE not in os.environ
 
 

@@ -30,11 +30,11 @@ LOW_PRIORITY = 19
 LOW_PRIORITY_COUNT = 2
 #: Seconds a competitor is given to end after it is told to, before it is killed.
 STOP_WAIT_S = 5.0
-#: The competitor: it computes until its parent is gone (so even a bench killed outright
-#: leaves none behind), at the niceness and on the core given as arguments.
+#: The competitor: it computes until its parent (the process id given) is gone, so even a
+#: bench killed outright leaves none behind, at the niceness and on the core given.
 _SPIN = """\
 import os, sys
-parent, nice, core = os.getppid(), int(sys.argv[1]), int(sys.argv[2])
+parent, nice, core = (int(arg) for arg in sys.argv[1:4])
 os.nice(nice)
 if core >= 0 and hasattr(os, "sched_setaffinity"):
     os.sched_setaffinity(0, {core})
@@ -60,7 +60,8 @@ def competitors(count: int, nice: int = 0, core: int = -1
     started: list[subprocess.Popen[bytes]] = []
     try:
         for _ in range(count):
-            started.append(subprocess.Popen([sys.executable, "-c", _SPIN, str(nice), str(core)],
+            started.append(subprocess.Popen([sys.executable, "-c", _SPIN, str(os.getpid()),
+                                             str(nice), str(core)],
                                             stdin=subprocess.DEVNULL,
                                             stdout=subprocess.DEVNULL))
         yield started

@@ -280,7 +280,8 @@ class ThreadGovernor:
         self._recent.extend([per_step] * count)
         self._since_probe += count
         if (self.choices[self.current] > 1 and len(self._recent) == PROBE_STEPS
-                and self._since_probe < self._gap and statistics.median(self._recent) > SLOWDOWN_TRIGGER * self._decided_median):
+                and self._since_probe < self._gap
+                and statistics.median(self._recent) > SLOWDOWN_TRIGGER * self._decided_median):
             # A probe after PROBE_STEPS more steps, compared with those steps alone (the
             # window now holds steps from before the slowdown too).
             self._recent.clear()
