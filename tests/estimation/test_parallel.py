@@ -4,6 +4,7 @@ layer; the pool's and the governor's behaviour on their own."""
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import subprocess
 import sys
@@ -109,8 +110,9 @@ def test_a_governor_that_switches_at_every_step_keeps_the_numbers(monkeypatch):
 
     # Every step a probe of one step, always taken: the count flips at every step.
     monkeypatch.setattr(_parallel, "PROBE_STEPS", 1)
-    monkeypatch.setattr(_parallel, "FIRST_PROBE_GAP", 1)
-    monkeypatch.setattr(_parallel, "BUSY_PROBE_GAP", 1)
+    monkeypatch.setattr(_parallel, "PROBE_MIN_S", 0.0)
+    monkeypatch.setattr(_parallel, "FIRST_PROBE_GAP_S", 0.0)
+    monkeypatch.setattr(_parallel, "LONGEST_PROBE_GAP_S", 0.0)
     monkeypatch.setattr(_parallel, "SWITCH_SHARE", 1e9)
     monkeypatch.setattr("coopnav.estimation.cooperative.filter_governor", restless)
     got = _tracked()
@@ -149,43 +151,50 @@ def _fly(governor: ThreadGovernor, clock: _Clock, steps: int, seconds: dict[int,
     return used
 
 
-IDLE = {2: 1.0, 1: 1.7}
-BUSY = {2: 3.0, 1: 1.8}
+#: Seconds a filter step takes on 2 threads and on 1: alone, and beside another program
+#: (where the threads wait for their turn).
+IDLE = {2: 0.0010, 1: 0.0017}
+BUSY = {2: 0.0030, 1: 0.0018}
 
 
 def test_on_an_idle_machine_the_threads_stay_and_probes_thin_out(clock):
     governor = ThreadGovernor((2, 1))
-    used = _fly(governor, clock, 5000, IDLE)
+    used = _fly(governor, clock, 20_000, IDLE)
     assert governor.current == 0 and governor.switches == 0
     single = [k for k, threads in enumerate(used) if threads == 1]
-    # Probes of PROBE_STEPS steps, further and further apart, never more than the longest gap.
     probes = [k for k in single if k - 1 not in single]
-    assert all(single[i:i + _parallel.PROBE_STEPS] for i in range(0, len(single),
-                                                                   _parallel.PROBE_STEPS))
-    gaps = np.diff(probes)
-    assert gaps[0] < gaps[-1] <= _parallel.LONGEST_PROBE_GAP + _parallel.PROBE_STEPS
+    # Each probe of one thread ends early, clearly slower; further and further apart, up to
+    # the longest gap.
+    assert len(single) == len(probes) * _parallel.EARLY_STEPS
+    gaps = np.diff(probes) * IDLE[2]
+    assert all(np.diff(gaps) > 0)
+    assert gaps[-1] <= _parallel.LONGEST_PROBE_GAP_S + _parallel.PROBE_MIN_S
     assert len(single) < 0.05 * len(used)
 
 
 def test_on_a_busy_machine_one_thread_is_taken_and_threads_seldom_probed(clock):
     governor = ThreadGovernor((2, 1))
-    used = _fly(governor, clock, 5000, BUSY)
+    used = _fly(governor, clock, 20_000, BUSY)
     assert governor.choices[governor.current] == 1
     first_single = used.index(1)
-    assert first_single <= _parallel.FIRST_PROBE_GAP
-    assert used[first_single:].count(2) < 0.05 * len(used)
+    assert first_single * BUSY[2] <= 1.1 * _parallel.FIRST_PROBE_GAP_S
+    # Probes of threads end early once they are clearly slower.
+    threads_after = [k for k in range(first_single, len(used)) if used[k] == 2]
+    probes = [k for k in threads_after if k - 1 not in threads_after]
+    assert len(threads_after) <= _parallel.EARLY_STEPS * len(probes)
+    assert len(threads_after) < 0.01 * len(used)
 
 
 def test_load_that_starts_and_ends_is_followed(clock):
     governor = ThreadGovernor((2, 1))
-    _fly(governor, clock, 3000, IDLE)
-    busy = _fly(governor, clock, 200, BUSY)
-    # The slowdown itself triggers a probe: one thread within three probes' steps.
-    assert busy[-1] == 1 and busy.index(1) <= 3 * _parallel.PROBE_STEPS
-    idle = _fly(governor, clock, 3000, IDLE)
+    _fly(governor, clock, 20_000, IDLE)
+    busy = _fly(governor, clock, 300, BUSY)
+    # The slowdown itself brings a probe: one thread after two probes' steps at most.
+    assert busy[-1] == 1 and busy.index(1) <= 2 * _parallel.PROBE_STEPS
+    idle = _fly(governor, clock, 20_000, IDLE)
     back = idle.index(2)
     assert idle[back:].count(1) < 0.05 * len(idle)
-    assert back <= 2 * _parallel.LONGEST_PROBE_GAP
+    assert back * IDLE[1] <= _parallel.LONGEST_PROBE_GAP_S + _parallel.PROBE_MIN_S
 
 
 def test_a_governor_of_one_count_runs_every_step_on_it(clock):
@@ -268,3 +277,13 @@ def test_pools_follow_the_layout_and_numbas_threads():
         assert (filter_pool(16).width, filter_pool(16).kernel_threads) == (1, 1)
     with pytest.raises(ValueError, match="runs each task's kernels on one"):
         FilterPool(3, kernel_threads=2)
+
+
+def test_a_probe_that_is_not_clearly_slower_runs_its_full_length(clock):
+    governor = ThreadGovernor((2, 1))
+    used = _fly(governor, clock, 5000, {2: 0.001, 1: 0.00105})
+    assert governor.switches == 0
+    single = [k for k, threads in enumerate(used) if threads == 1]
+    probes = [k for k in single if k - 1 not in single]
+    length = max(_parallel.PROBE_STEPS, math.ceil(_parallel.PROBE_MIN_S / 0.00105))
+    assert len(single) == len(probes) * length

@@ -49,24 +49,33 @@ LAYOUT_VARIABLE = "COOPNAV_PARALLEL"
 LAYOUTS = ("adaptive", "kernel", "single")
 #: numba's threading layer that cannot take kernel calls from two threads at once.
 UNSAFE_LAYER = "workqueue"
-#: Steps the governor times on another thread count at each probe, and the current count's
-#: steps it compares them with (a scheduler's time slices are milliseconds, so a probe spans
-#: several).
+#: A probe runs at least this many steps on another thread count, and for at least this long
+#: (s): a scheduler's time slices are milliseconds, and a probe shorter than several could
+#: fall in a lucky one.
 PROBE_STEPS = 16
-#: Filter steps before the governor's first probe, and the longest gap between probes: the
-#: gap doubles each time a probe confirms the choice. After a switch to the first count (the
-#: idle machine's) it starts again at the first gap, since a program that starts again is
-#: caught by the trigger below; after a switch to another at :data:`BUSY_PROBE_GAP`, as a
-#: probe of all threads on a busy machine costs most.
-FIRST_PROBE_GAP = 32
-BUSY_PROBE_GAP = 256
-LONGEST_PROBE_GAP = 1024
-#: Another count is taken when its steps' median time is below this share of the current
-#: one's (a small edge is not worth a switch on a noisy machine).
+PROBE_MIN_S = 0.03
+#: A probe ends early, not taken, once the mean of at least :data:`EARLY_STEPS` of its
+#: steps is this much over the current count's (threads beside another program can take
+#: several times one thread's time a step).
+EARLY_STEPS = 4
+ABANDON_RATIO = 1.25
+#: Filter time (s) before the first probe, and the longest gap between probes: the gap
+#: doubles at every probe, so that the probes' cost (the steps on the worse count) falls
+#: below 1 % of the flight. Another program that starts is caught sooner, by the trigger;
+#: one that ends, within a gap.
+FIRST_PROBE_GAP_S = 0.05
+LONGEST_PROBE_GAP_S = 10.0
+#: Another count is taken when its steps' mean time is below this share of the current
+#: one's over as many steps (a small edge is not worth a switch on a noisy machine). Means,
+#: not medians: beside another program, a few steps on threads take many times the others,
+#: and they are the cost.
 SWITCH_SHARE = 0.85
-#: On several threads, a probe comes at once when the steps' median time grows
-#: this much over what it was at the last decision (another program has started, say).
+#: On several threads, a probe comes at once when the mean time of the last
+#: :data:`PROBE_STEPS` steps grows this much over what it was at the last decision (another
+#: program has started, say).
 SLOWDOWN_TRIGGER = 1.5
+#: The current count's step times kept for the comparison.
+RECENT_STEPS = 4096
 
 T = TypeVar("T")
 
@@ -230,9 +239,10 @@ def filter_governor() -> ThreadGovernor:
 class ThreadGovernor:
     """numba's thread count for one filter's steps, chosen by their measured times.
 
-    The steps run on the current count and are timed; every so often the next
-    :data:`PROBE_STEPS` run on another (each in turn), and the governor takes it when their
-    median time is below :data:`SWITCH_SHARE` of the current count's.
+    The steps run on the current count and are timed. Every so often the next steps (at
+    least :data:`PROBE_STEPS` and :data:`PROBE_MIN_S`, fewer when they are clearly slower)
+    run on another count, each in turn, and the governor takes it when their mean time is
+    below :data:`SWITCH_SHARE` of the current count's over as many steps just before.
 
     Parameters
     ----------
@@ -246,12 +256,12 @@ class ThreadGovernor:
         self.choices = tuple(choices)
         self.current = 0
         self.switches = 0
-        self._recent: deque[float] = deque(maxlen=PROBE_STEPS)
+        self._recent: deque[float] = deque(maxlen=RECENT_STEPS)
         self._probe: list[float] = []
-        self._next_probe = 1
-        self._gap = FIRST_PROBE_GAP
-        self._since_probe = 0
-        self._decided_median = float("inf")
+        self._next_probe = 1 % len(self.choices)
+        self._gap_s = FIRST_PROBE_GAP_S
+        self._since_probe_s = 0.0
+        self._decided_mean = math.inf
 
     @property
     def threads(self) -> int:
@@ -266,43 +276,52 @@ class ThreadGovernor:
             yield
             elapsed = time.perf_counter() - started
         if len(self.choices) > 1 and count > 0:
-            self._record(elapsed / count, count)
+            self._record(elapsed, count)
 
     def _probing(self) -> bool:
-        return len(self.choices) > 1 and (bool(self._probe) or self._since_probe >= self._gap)
+        return len(self.choices) > 1 and (bool(self._probe)
+                                          or self._since_probe_s >= self._gap_s)
 
-    def _record(self, per_step: float, count: int) -> None:
+    def _record(self, elapsed_s: float, count: int) -> None:
+        per_step = [elapsed_s / count] * count
         if self._probing():
-            self._probe.extend([per_step] * count)
-            if len(self._probe) >= PROBE_STEPS:
+            self._probe += per_step
+            if ((len(self._probe) >= PROBE_STEPS and sum(self._probe) >= PROBE_MIN_S)
+                    or (len(self._probe) >= EARLY_STEPS and statistics.fmean(self._probe)
+                        > ABANDON_RATIO * self._current_mean(len(self._probe)))):
                 self._decide()
             return
-        self._recent.extend([per_step] * count)
-        self._since_probe += count
-        if (self.choices[self.current] > 1 and len(self._recent) == PROBE_STEPS
-                and self._since_probe < self._gap
-                and statistics.median(self._recent) > SLOWDOWN_TRIGGER * self._decided_median):
-            # A probe after PROBE_STEPS more steps, compared with those steps alone (the
-            # window now holds steps from before the slowdown too).
+        self._recent.extend(per_step)
+        self._since_probe_s += elapsed_s
+        last = list(itertools.islice(reversed(self._recent), PROBE_STEPS))
+        if (self.choices[self.current] > 1 and len(last) == PROBE_STEPS
+                and statistics.fmean(last) > SLOWDOWN_TRIGGER * self._decided_mean):
+            # A probe after these steps, compared with the steps since the slowdown alone.
             self._recent.clear()
-            self._since_probe = self._gap - PROBE_STEPS
+            self._recent.extend(reversed(last))
+            self._since_probe_s = self._gap_s
+
+    def _current_mean(self, steps: int) -> float:
+        """Mean time of the current count's last ``steps`` steps, and at least
+        :data:`PROBE_STEPS` (inf: none yet)."""
+        before = list(itertools.islice(reversed(self._recent), max(steps, PROBE_STEPS)))
+        return statistics.fmean(before) if before else math.inf
 
     def _decide(self) -> None:
-        probe = statistics.median(self._probe)
-        current = statistics.median(self._recent) if self._recent else math.inf
+        probe = statistics.fmean(self._probe)
+        current = self._current_mean(len(self._probe))
         probed = self._next_probe
         self._probe = []
-        self._since_probe = 0
+        self._since_probe_s = 0.0
+        self._gap_s = min(2 * self._gap_s, LONGEST_PROBE_GAP_S)
         if probe < SWITCH_SHARE * current:
             self.current = probed
             self.switches += 1
             self._recent.clear()
-            self._gap = FIRST_PROBE_GAP if probed == 0 else BUSY_PROBE_GAP
-            self._decided_median = probe
+            self._decided_mean = probe
         else:
-            self._gap = min(2 * self._gap, LONGEST_PROBE_GAP)
-            self._decided_median = current
-        # The next probe: the layout after this one, in turn, that is not the current.
+            self._decided_mean = current
+        # The next probe: the count after this one, in turn, that is not the current.
         self._next_probe = next(index % len(self.choices)
                                 for index in range(probed + 1, probed + len(self.choices) + 1)
                                 if index % len(self.choices) != self.current)
