@@ -61,6 +61,68 @@ def distance_error_series(record: TrialRecord) -> tuple[
     return time_s, np.asarray(error), measured
 
 
+def best_fit_rotation(estimate_xy: NDArray[np.float64], truth_xy: NDArray[np.float64]
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The rotation of an estimated group shape against the true one, and what is left.
+
+    Each row ``t`` of ``estimate_xy`` and ``truth_xy`` ``(T, N, 2)`` is a group's positions
+    (m); UAVs with a non-finite coordinate in either are left out of that row. Both shapes
+    are taken about their centroids (ranges observe neither a common translation nor a
+    common rotation), and the angle is the least-squares rotation ``theta`` with
+    ``estimate ~ Rot(theta) truth`` (the two-dimensional Procrustes problem: ``theta =
+    atan2(sum t x e, sum t . e)``; Kabsch, 1976, Acta Cryst. A32).
+
+    Returns
+    -------
+    rotation_rad
+        ``(T,)`` ``theta`` in (-pi, pi]; NaN for a row with fewer than two UAVs.
+    residual_m
+        ``(T,)`` RMS distance of the UAVs' estimated positions, rotated back by ``theta``,
+        from the true ones (centroids aligned).
+    """
+    estimate = np.asarray(estimate_xy, dtype=np.float64)
+    truth = np.asarray(truth_xy, dtype=np.float64)
+    valid = np.asarray(np.isfinite(estimate).all(axis=-1) & np.isfinite(truth).all(axis=-1))
+    count = valid.sum(axis=1)
+    weight = valid[..., None].astype(np.float64)
+    estimate = np.where(valid[..., None], estimate, 0.0)
+    truth = np.where(valid[..., None], truth, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        e = (estimate - estimate.sum(axis=1, keepdims=True) / count[:, None, None]) * weight
+        t = (truth - truth.sum(axis=1, keepdims=True) / count[:, None, None]) * weight
+        cross = (t[..., 0] * e[..., 1] - t[..., 1] * e[..., 0]).sum(axis=1)
+        dot = (t[..., 0] * e[..., 0] + t[..., 1] * e[..., 1]).sum(axis=1)
+        rotation = np.arctan2(cross, dot)
+        cos, sin = np.cos(rotation)[:, None], np.sin(rotation)[:, None]
+        back_x = cos * e[..., 0] + sin * e[..., 1]
+        back_y = -sin * e[..., 0] + cos * e[..., 1]
+        squares = ((back_x - t[..., 0]) ** 2 + (back_y - t[..., 1]) ** 2).sum(axis=1)
+        residual = np.sqrt(squares / count)
+    few = count < 2
+    rotation[few] = np.nan
+    residual[few] = np.nan
+    return rotation, residual
+
+
+def shape_error_series(record: TrialRecord) -> tuple[NDArray[np.float64],
+                                                     NDArray[np.float64]]:
+    """The tracked UAV's CRL (EKF) group shape against the truth at its filter time, per
+    radio step (:func:`best_fit_rotation` of the UAVs still in the group): its rotation
+    (rad) and the RMS relative-position error after that rotation (m); NaN where the EKF has
+    no output yet, or for an estimator without one."""
+    rows = record.radio_step_k.size
+    if not np.isfinite(record.crl_xy_m).any():
+        return np.full(rows, np.nan), np.full(rows, np.nan)
+    filter_step = record.filter_radio_step[:, record.config.scenario.tracked_uav]
+    ready = filter_step >= 0
+    steps = record.radio_step_k[filter_step[ready]]
+    truth = record.truth[steps][:, :, :2].copy()
+    truth[~flying(record, np.asarray(steps * record.dt_s, dtype=np.float64))] = np.nan
+    rotation, residual = np.full(rows, np.nan), np.full(rows, np.nan)
+    rotation[ready], residual[ready] = best_fit_rotation(record.crl_xy_m[ready], truth)
+    return rotation, residual
+
+
 def distance_errors_m(record: TrialRecord) -> tuple[float | None, float | None]:
     """Mean inter-UAV distance error over time and pairs (:func:`distance_error_series`) for
     the pairs the schedule ranges ("measured") and the rest ("not measured", paper Table 3);
@@ -100,6 +162,7 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
     filter_errors = filter_time_errors_m(record)
     filter_time = float(filter_errors[:, tracked].mean()) if filter_errors.size else None
     lag = record.lag_steps[record.lag_steps >= 0]
+    rotation, residual = shape_error_series(record)
     return {
         "estimator": record.config.estimator,
         "n_uavs": record.config.scenario.n_uavs,
@@ -113,6 +176,8 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         "dr_mean_position_error_all_m": float(dr_errors[present].mean()),
         "distance_error_measured_m": measured,
         "distance_error_unmeasured_m": unmeasured,
+        "shape_rotation_error_deg": _rms_deg(rotation),
+        "shape_error_after_rotation_m": _mean(residual),
         "lag_steps": int(lag.max()) if lag.size else None,
         "lag_steps_mean": float(lag.mean()) if lag.size else None,
         "wall_time_s": record.wall_time_s,
@@ -123,3 +188,14 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         else 0,
         "config": record.config.model_dump(mode="json"),
     }
+
+
+def _rms_deg(angles_rad: NDArray[np.float64]) -> float | None:
+    """RMS over the finite angles, degrees (None: none)."""
+    finite = angles_rad[np.isfinite(angles_rad)]
+    return float(np.degrees(np.sqrt(np.mean(finite**2)))) if finite.size else None
+
+
+def _mean(values: NDArray[np.float64]) -> float | None:
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else None

@@ -12,7 +12,7 @@ import xarray as xr
 from coopnav.atomic import write_dataset, write_text
 from coopnav.config import config_to_toml
 from coopnav.maps import MagneticMap
-from coopnav.metrics import distance_error_series, position_errors_m
+from coopnav.metrics import distance_error_series, position_errors_m, shape_error_series
 from coopnav.simulation import Snapshot, TrialRecord
 
 # Positions stay float64 (centimetres at hundreds of km); the rest is stored as float32.
@@ -54,6 +54,9 @@ def timeseries_dataset(record: TrialRecord) -> xr.Dataset:
         data["crl_x_m"] = (("radio_time", "uav"), record.crl_xy_m[..., 0])
         data["crl_y_m"] = (("radio_time", "uav"), record.crl_xy_m[..., 1])
         data["ess"] = (("radio_time", "uav"), record.ess.astype(np.float32))
+        rotation, residual = shape_error_series(record)
+        data["shape_rotation_deg"] = (("radio_time",), np.degrees(rotation))
+        data["shape_error_after_rotation_m"] = (("radio_time",), residual)
     coords = {"time": ("time", time, {"units": "s"}), "uav": uav,
               "radio_time": ("radio_time", record.radio_step_k * record.dt_s, {"units": "s"})}
     attrs = {"estimator": record.config.estimator, "schedule": record.schedule.name,
