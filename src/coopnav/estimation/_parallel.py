@@ -198,7 +198,8 @@ _POOLS: dict[tuple[int, int], FilterPool] = {}
 _POOLS_LOCK = threading.Lock()
 
 
-def _pool(width: int, kernel_threads: int) -> FilterPool:
+def _shared_pool(width: int, kernel_threads: int) -> FilterPool:
+    """The process's one pool of ``width`` threads with ``kernel_threads`` each."""
     with _POOLS_LOCK:
         return _POOLS.setdefault((width, kernel_threads), FilterPool(width, kernel_threads))
 
@@ -214,7 +215,7 @@ def filter_pool(filters: int) -> FilterPool:
     threads = numba.get_num_threads()
     chosen = layout()
     width = min(threads + 1, filters) if threads > 1 and chosen == "adaptive" else 1
-    return _pool(width, threads if chosen == "kernel" else 1)
+    return _shared_pool(width, threads if chosen == "kernel" else 1)
 
 
 def _forget_pools() -> None:
