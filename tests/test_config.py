@@ -58,7 +58,7 @@ def test_defaults_and_the_paper_preset_are_the_papers_values():
     for config in (Config(), resolve_config(), resolve_config(preset="paper")):
         for key, value in PAPER.items():
             assert dotted(config, key) == value, key
-        # SPEC section 5 and the authors' code.
+        # docs/method.md section 5 and the authors' code.
         assert config.vehicle.wheelbase_m == 15.0
         assert (config.controller.kd_per_m, config.controller.kh) == (0.0005, 1.0)
         assert (config.sensors.odometry_rate_hz, config.sensors.range_rate_hz,

@@ -2,7 +2,7 @@
 
 Every quantity carries its unit in its name. Values default to the paper's baseline
 (Yang et al., 2020, section IV and Table 1; the values it leaves open are settled in
-SPEC.md section 5), so ``Config()`` *is* the ``paper`` preset.
+docs/method.md section 5), so ``Config()`` *is* the ``paper`` preset.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ class ScenarioConfig(Section):
 
 
 class TrajectoryConfig(Section):
-    """Reference lanes and speeds (paper section IV; SPEC section 5)."""
+    """Reference lanes and speeds (paper section IV; docs/method.md section 5)."""
 
     lane_spacing_m: float = Field(1000.0, gt=0, description="distance between parallel lanes")
     start_sigma_m: float = Field(1.0, ge=0, description="Gaussian start-position error per axis")
@@ -195,7 +195,8 @@ class MapConfig(Section):
 
 
 class FilterConfig(Section):
-    """Settings of the cooperative filters (CRL EKF and CML particle filter, SPEC section 4).
+    """Settings of the cooperative filters (CRL EKF and CML particle filter; docs/method.md
+    section 4).
 
     The tuning the paper leaves open is explicit here, never hidden in code; the defaults and
     the measurements behind them are documented in the README.
@@ -398,8 +399,8 @@ class Config(Section):
 
 
 #: Named starting points. ``paper``: the paper's baseline (the defaults). ``demo``: what
-#: ``coopnav run`` flies with no arguments: 4 UAVs for 5 minutes, 2,000 particles (SPEC
-#: section 4: 2,000 did as well as 10,000), done in well under a minute.
+#: ``coopnav run`` flies with no arguments: 4 UAVs for 5 minutes, 2,000 particles
+#: (docs/method.md section 4: 2,000 did as well as 10,000), done in well under a minute.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "demo": {"scenario": {"n_uavs": 4, "duration_s": 300.0}, "filter": {"particles": 2000}},

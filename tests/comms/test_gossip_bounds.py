@@ -1,4 +1,5 @@
-"""Rounds from the propagation model: SPEC 2's facts, the fast schedule's bounds, N = 2..64."""
+"""Rounds from the propagation model: the paper cycle's facts (docs/method.md section 2), the
+fast schedule's bounds, N = 2..64."""
 
 from __future__ import annotations
 
@@ -25,15 +26,15 @@ from coopnav.comms._gossip_table import GOSSIP_TABLE, SEARCH_ITERATIONS, SEARCH_
 
 SIZES = range(2, 65)
 
-# SPEC section 2: worst starting phase of the paper's cycle, and the paper's ceil(3N/8).
-SPEC_PAPER_ROUNDS = {4: 2, 8: 3, 12: 5, 16: 6, 20: 8, 32: 12, 3: 3, 7: 4, 9: 6, 15: 8}
-SPEC_PAPER_BOUND = {4: 2, 8: 3, 12: 5, 16: 6, 20: 8, 32: 12, 3: 2, 7: 3, 9: 4, 15: 6}
+# docs/method.md section 2: worst starting phase of the paper's cycle, and the paper's ceil(3N/8).
+PAPER_ROUNDS = {4: 2, 8: 3, 12: 5, 16: 6, 20: 8, 32: 12, 3: 3, 7: 4, 9: 6, 15: 8}
+PAPER_BOUND = {4: 2, 8: 3, 12: 5, 16: 6, 20: 8, 32: 12, 3: 2, 7: 3, 9: 4, 15: 6}
 
 
-@pytest.mark.parametrize("n", sorted(SPEC_PAPER_ROUNDS))
+@pytest.mark.parametrize("n", sorted(PAPER_ROUNDS))
 def test_paper_cycle_reproduces_spec_facts(n):
-    assert worst_rounds(paper_schedule(n)) == SPEC_PAPER_ROUNDS[n]
-    assert paper_bound(n) == SPEC_PAPER_BOUND[n]
+    assert worst_rounds(paper_schedule(n)) == PAPER_ROUNDS[n]
+    assert paper_bound(n) == PAPER_BOUND[n]
 
 
 @given(schedules())

@@ -91,7 +91,8 @@ def test_paper_edge_sets_for_four_uavs_are_all_perfect_matchings():
 
 @pytest.mark.parametrize("n", range(2, 65, 2))
 def test_paper_edge_sets_for_even_n_follow_the_definitions(n):
-    """SPEC 2, 1-based: E0 = {v1v2, v3v4, ...}, E1 = {v2v3, ..., vNv1}, E2 = {v1v(N/2+1), ...}."""
+    """docs/method.md section 2, 1-based: E0 = {v1v2, v3v4, ...}, E1 = {v2v3, ..., vNv1},
+    E2 = {v1v(N/2+1), ...}."""
     half = n // 2
     spec = [
         {frozenset((2 * a - 1, 2 * a)) for a in range(1, half + 1)},

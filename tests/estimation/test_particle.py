@@ -26,7 +26,7 @@ from coopnav.estimation.resampling import (
 )
 from coopnav.maps import synthetic_map
 
-#: The paper's odometry and magnetometer noise (SPEC section 1).
+#: The paper's odometry and magnetometer noise (docs/method.md section 1).
 SIGMA_V_MPS = 0.3
 SIGMA_YAW_RATE_RPS = math.radians(0.005)
 SIGMA_MAG_NT = 10.0
@@ -40,7 +40,7 @@ LANE_SPACING_M = 1000.0
 #: The filter's initial heading is off by this much (and told so): without it a 5-minute
 #: flight leaves dead reckoning within a few tens of metres and the test would show nothing.
 HEADING_ERROR_RAD = math.radians(1.0)
-#: The paper's mean errors of one UAV over a 1 h flight (SPEC section 6), N = 1 and N = 4.
+#: The paper's mean errors of one UAV over a 1 h flight (docs/method.md section 6), N = 1 and N = 4.
 PAPER_MEAN_ERROR_M = {1: 59.4, 4: 47.8}
 
 

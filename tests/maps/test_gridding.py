@@ -26,7 +26,7 @@ SUB_DAMPINGS = (0.1,)
 #: sub-region (177 test points in few 2 km blocks, so the score varies); 0.8 is below all.
 SUB_MIN_R2 = 0.8
 
-#: The north Scotland strip of SPEC section 7 and the requirement on gridding it.
+#: The north Scotland strip of docs/method.md section 7 and the requirement on gridding it.
 STRIP = (-6.3, -2.8, 58.55, 59.15)
 STRIP_MAX_SECONDS = 120.0
 STRIP_MAX_BYTES = 4e9

@@ -124,7 +124,8 @@ def test_fitted_spectrum_recovers_the_inputs(reference_map: MagneticMap) -> None
 
 def test_defaults_are_the_kansas_fit(kansas: tuple[np.ndarray, float, float]) -> None:
     """The documented provenance: the Hann-tapered Kansas fit gives beta 2.49 and h 1695 m,
-    which SPEC section 7 rounds to the defaults 2.6 and 1.7 km (fit error 0.35 and 180 m)."""
+    which docs/method.md section 7 rounds to the defaults 2.6 and 1.7 km (fit error 0.35 and
+    180 m)."""
     values, dx, dy = kansas
     beta, depth_m, _ = fit_crustal_spectrum(*radial_power_spectrum(values, dx, dy, taper="hann"))
     assert beta == pytest.approx(_synthetic.DEFAULT_BETA, abs=0.15)

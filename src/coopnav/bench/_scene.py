@@ -17,7 +17,7 @@ SEED = 0
 #: The paper's baseline, whose flight values (lane spacing, speed, sensor sigmas) the scenes use.
 PAPER = resolve_config(None, "paper")
 #: Per-axis spread of the particle cloud, m: about a filter's in flight (the prototype's
-#: lone-UAV error is 34 m, SPEC section 4), not uniform over the map.
+#: lone-UAV error is 34 m, docs/method.md section 4), not uniform over the map.
 CLOUD_SIGMA_XY_M = 30.0
 #: Spread of the cloud's group rotation gamma, rad.
 CLOUD_SIGMA_GAMMA_RAD = 1e-3

@@ -16,7 +16,7 @@ def paper_bound(n: int) -> int:
     """The paper's step count ceil(3 N / 8) for one UAV to hold the group's data.
 
     Yang et al. (2020), sec. III.A, after eq. (2). It is the paper's claim, not a property
-    of the schedule: for odd N the propagation model needs more (SPEC section 2).
+    of the schedule: for odd N the propagation model needs more (docs/method.md section 2).
     """
     return math.ceil(3 * n / 8)
 

@@ -1,4 +1,4 @@
-"""Dead reckoning: odometry integrated with the paper's motion model (SPEC section 3)."""
+"""Dead reckoning: odometry integrated with the paper's motion model (docs/method.md section 3)."""
 
 from __future__ import annotations
 

@@ -28,7 +28,7 @@ from coopnav.estimation import _ekf_kernels
 from coopnav.vehicles import wrap_angle
 
 #: Initial position uncertainty per axis: every pose is known to about 1 m at GNSS loss
-#: (paper section IV; SPEC section 1).
+#: (paper section IV; docs/method.md section 1).
 INITIAL_SIGMA_XY_M = 1.0
 #: Initial heading uncertainty, 0.1 deg: the default of ``FilterConfig.initial_sigma_heading_deg``.
 INITIAL_SIGMA_HEADING_RAD = float(np.deg2rad(0.1))

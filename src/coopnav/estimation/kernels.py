@@ -4,8 +4,8 @@ The particle state is a structure of arrays: ``x``, ``y``, ``heading`` and ``gam
 separate contiguous float64 arrays of length ``M``. Every particle is computed alone from its
 own inputs, with no reduction across particles, so one seed gives bit-identical particles
 whatever the number of threads. numba's own random functions inside a ``parallel=True`` loop
-use per-thread generators and differ from run to run (SPEC section 4); the propagation noise
-here is instead a counter-based stream: a 64-bit key drawn from the filter's
+use per-thread generators and differ from run to run (docs/method.md section 4); the
+propagation noise here is instead a counter-based stream: a 64-bit key drawn from the filter's
 ``numpy.random.Generator`` each step, and for particle ``p`` and draw ``d`` the SplitMix64
 outputs of the counters of ``(p, d)`` (Steele, Lea and Flood, 2014, "Fast splittable
 pseudorandom number generators", OOPSLA), turned into a normal by Marsaglia and Tsang's

@@ -1,4 +1,4 @@
-"""Cooperative magnetic localization (CML): one UAV's particle filter (SPEC section 4).
+"""Cooperative magnetic localization (CML): one UAV's particle filter (docs/method.md section 4).
 
 The model (Yang et al., 2020, section III.C) is the UAV's pose plus the rotation error
 ``gamma`` of the group shape the ranging EKF hands over, ``p = [x, y, theta, gamma]``. The
@@ -39,8 +39,8 @@ COLLAPSED_ESS = 1.5
 #: On divergence the position spread is inflated this much (the lost track lies outside the
 #: cloud, most likely within a few times its width).
 RESPREAD_FACTOR = 5.0
-#: Least position sigma after a re-spread, m: the prototype's lone-UAV error, 34 m (SPEC
-#: section 4), rounded up, so a collapsed cloud reopens to cover a typical error.
+#: Least position sigma after a re-spread, m: the prototype's lone-UAV error, 34 m
+#: (docs/method.md section 4), rounded up, so a collapsed cloud reopens to cover a typical error.
 RESPREAD_MIN_M = 50.0
 #: Largest position sigma after a re-spread, m: repeated events (a filter flying off the map)
 #: stop growing here, where 10,000 particles still sample a 2-sigma disc about every 100 m,
@@ -76,7 +76,8 @@ class FilterEvent(NamedTuple):
 
 @dataclass(frozen=True)
 class ParticleFilterSettings:
-    """The CML filter's tuning, explicit (SPEC section 4; :class:`coopnav.config.FilterConfig`).
+    """The CML filter's tuning, explicit (docs/method.md section 4;
+    :class:`coopnav.config.FilterConfig`).
 
     Attributes
     ----------

@@ -16,7 +16,7 @@ from coopnav.experiments._spec import (
 #: Group sizes of the paper's distance-error table.
 SIZES = (3, 4, 7, 8, 15, 16)
 #: Mean over trials of the distance error of directly measured pairs, m
-#: (Yang et al., 2020, Table 3; SPEC section 6).
+#: (Yang et al., 2020, Table 3; docs/method.md section 6).
 PAPER_MEASURED_M = {3: 0.611, 4: 0.572, 7: 0.607, 8: 0.590, 15: 0.604, 16: 0.595}
 #: The same for pairs never measured directly, m; None: every pair is measured
 #: (Yang et al., 2020, Table 3).
@@ -37,7 +37,7 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             "paper_unmeasured_m": PAPER_UNMEASURED_M[n],
         })
     note = ("CRL inter-UAV distance error, per trial averaged over time and pairs, mean over "
-            "trials. paper_*: Yang et al., 2020, Table 3 (SPEC section 6).")
+            "trials. paper_*: Yang et al., 2020, Table 3 (docs/method.md section 6).")
     return write_tables(rows, out_dir, "CRL distance error (m)", note)
 
 

@@ -18,7 +18,7 @@ from coopnav.experiments._spec import (
 #: Group sizes of the paper's group-size study.
 SIZES = (1, 3, 4, 7, 8, 15, 16)
 #: Mean over trials of the tracked UAV's flight-averaged position error, m, by N
-#: (Yang et al., 2020, Table 2; SPEC section 6).
+#: (Yang et al., 2020, Table 2; docs/method.md section 6).
 PAPER_MEAN_M = {1: 59.4, 3: 52.3, 4: 47.8, 7: 33.9, 8: 30.3, 15: 22.6, 16: 20.2}
 #: Standard deviation over trials of the same error, m (Yang et al., 2020, Table 2).
 PAPER_STD_M = {1: 35.3, 3: 28.7, 4: 23.6, 7: 17.6, 8: 15.2, 15: 11.5, 16: 10.3}
@@ -46,7 +46,8 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
         })
     note = ("Error of the tracked UAV averaged over the flight, mean and std over trials; "
             "dr_*: its dead reckoning in the same trials. paper_*: Yang et al., 2020, "
-            "Table 2 (SPEC section 6); the paper gives one dead-reckoning figure for all N.")
+            "Table 2 (docs/method.md section 6); the paper gives one dead-reckoning figure "
+            "for all N.")
     written = write_tables(rows, out_dir, "Group size: position error (m)", note)
     for parity, stem in ((0, "cdf_even"), (1, "cdf_odd")):
         cases = {f"N = {n}": size_label(n) for n in SIZES if n % 2 == parity}

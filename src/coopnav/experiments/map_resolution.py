@@ -1,5 +1,5 @@
 """``map-resolution``: N in {1, 4, 8, 16} on the 305 m map and the same map continued upward
-to 3050 m, a smoother map with less to match (SPEC section 6)."""
+to 3050 m, a smoother map with less to match (docs/method.md section 6)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from coopnav.experiments.group_size import PAPER_MEAN_M
 
 SIZES = (1, 4, 8, 16)
 #: Map altitudes, m: the paper's map and the map continued up tenfold. The authors' code
-#: uses 3005 m; the paper says 3050 m (SPEC section 6).
+#: uses 3005 m; the paper says 3050 m (docs/method.md section 6).
 ALTITUDES_M = (305.0, 3050.0)
 
 
@@ -50,7 +50,8 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             f"{low:g} m and continued up to {high:g} m (the UAVs fly at the map's altitude); "
             "ratio = the smoother map's mean over the rougher's. The paper gives figures only "
             f"at {low:g} m (Yang et al., 2020, Table 2); at {high:g} m it reports that the "
-            "error grows and that the group suffers less than a lone UAV (SPEC section 6).")
+            "error grows and that the group suffers less than a lone UAV (docs/method.md "
+            "section 6).")
     written = write_tables(rows, out_dir, "Map resolution: position error (m)", note)
     layout = {f"N = {n}": {f"{alt:g} m": case_label(alt, n) for alt in ALTITUDES_M}
               for n in SIZES}

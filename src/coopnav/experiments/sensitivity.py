@@ -1,5 +1,5 @@
 """``sensitivity-velocity``, ``sensitivity-yaw-rate``, ``sensitivity-magnetic``: N = 8 with one
-sensor noise swept over the values of the authors' code (SPEC section 6)."""
+sensor noise swept over the values of the authors' code (docs/method.md section 6)."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ class Sweep:
     values: Sequence[float]
     baseline: float
     #: Values at which the paper saw the method break down (Yang et al., 2020, sec. V;
-    #: SPEC section 6); it tolerated the others.
+    #: docs/method.md section 6); it tolerated the others.
     degraded: Sequence[float] = ()
 
     def label(self, value: float) -> str:
@@ -67,7 +67,8 @@ def sweep_report(sweep: Sweep) -> Report:
                 "paper": "degraded" if value in sweep.degraded else "tolerated",
             })
         note = (f"N = {N_UAVS}; error of the tracked UAV averaged over the flight, over trials. "
-                f"paper: the paper's verdict (Yang et al., 2020, sec. V; SPEC section 6): the "
+                f"paper: the paper's verdict (Yang et al., 2020, sec. V; docs/method.md "
+                f"section 6): the "
                 f"method tolerated every value but {_listed(sweep)}.")
         written = write_tables(rows, out_dir, f"Sensitivity to {sweep.quantity}", note)
         labels = {label: label for label in map(sweep.label, sweep.values)}
@@ -82,7 +83,7 @@ def _listed(sweep: Sweep) -> str:
     return ", ".join(sweep.label(v) for v in sweep.degraded) or "none"
 
 
-#: The three sweeps of the authors' code (SPEC section 6).
+#: The three sweeps of the authors' code (docs/method.md section 6).
 SWEEPS = (
     Sweep("sensitivity-velocity", "sensors.sigma_v_mps", "sigma_v_mps", "mps",
           (0.003, 0.03, 0.3, 3.0), 0.3, degraded=(3.0,)),

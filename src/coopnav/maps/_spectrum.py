@@ -1,7 +1,7 @@
 """Radial power spectra of gridded fields and the crustal spectrum model fitted to them.
 
 The synthetic default map's spectral slope and source depth (:mod:`coopnav.maps._synthetic`)
-were fitted to the Kansas grid (SPEC section 7) with these two functions:
+were fitted to the Kansas grid (docs/method.md section 7) with these two functions:
 ``radial_power_spectrum(values, dx, dy, taper="hann")`` on the raw grid, then
 ``fit_crustal_spectrum`` over the whole returned wavenumber range.
 """

@@ -25,7 +25,8 @@ COLUMN_ALIASES: Mapping[str, tuple[str, ...]] = {
                    "tmi_nt", "tmi", "tfa", "mag_nt", "mag", "magnetic", "value"),
 }
 
-#: Attribution and licence the BGS survey requires (SPEC section 7), and how to recognise it.
+#: Attribution and licence the BGS survey requires (docs/method.md section 7), and how to
+#: recognise it.
 BGS_CREDIT = "Contains British Geological Survey materials (c) UKRI 2021"
 BGS_LICENSE = "CC-BY 4.0"
 BGS_FILE_STEM = "britain-magnetic"

@@ -30,23 +30,26 @@ CACHE_FORMAT_VERSION = 1
 CACHE_DIR_ENV = "COOPNAV_CACHE_DIR"
 
 #: Default map size: the paper's 1 h flights cover about 180 km east, 216 km at the 60 m/s top
-#: reference speed, on lanes 1 km apart for up to 16 UAVs (SPEC section 5), with margins.
+#: reference speed, on lanes 1 km apart for up to 16 UAVs (docs/method.md section 5), with margins.
 DEFAULT_WIDTH_KM = 300.0
 DEFAULT_HEIGHT_KM = 80.0
 #: Node spacing: at 305 m the spectrum's exp(-2 k h) factor is below 1e-6 by k = 4e-3 rad/m
 #: (1.6 km wavelength), so 200 m nodes resolve all the field's power.
 DEFAULT_SPACING_M = 200.0
-#: Field std at the reference altitude: the 200 nT of SPEC section 4's prototype map, within
-#: 15 % of the Kansas grid's 235 nT at 305 m (SPEC section 7). A k^-2.6 spectrum keeps most
+#: Field std at the reference altitude: the 200 nT of the prototype map of docs/method.md
+#: section 4, within 15 % of the Kansas grid's 235 nT at 305 m (docs/method.md section 7). A
+#: k^-2.6 spectrum keeps most
 #: variance in the longest wavelengths a grid holds, so Kansas-sized 86 km windows of the
 #: default map vary less: 158 +- 21 nT over seeds 0-19.
 DEFAULT_STD_NT = 200.0
-#: The paper's survey altitude, 305 m (SPEC section 7), used as both flight and reference.
+#: The paper's survey altitude, 305 m (docs/method.md section 7), used as both flight and
+#: reference.
 DEFAULT_ALTITUDE_M = 305.0
 #: Spectral slope and effective source depth (m below the reference altitude) of the Kansas
-#: grid, SPEC section 7. Refitting it with ``radial_power_spectrum(taper="hann")`` and
+#: grid, docs/method.md section 7. Refitting it with ``radial_power_spectrum(taper="hann")`` and
 #: ``fit_crustal_spectrum`` gives beta 2.49 +- 0.35 and h 1695 +- 177 m (1 sigma from the fit
-#: residuals, correlation -0.92), so SPEC's rounded values lie well inside the fit's error.
+#: residuals, correlation -0.92), so the rounded values of docs/method.md section 7 lie well
+#: inside the fit's error.
 DEFAULT_BETA = 2.6
 DEFAULT_DEPTH_M = 1700.0
 

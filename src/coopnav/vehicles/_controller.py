@@ -1,4 +1,5 @@
-"""Line-following controller on the estimated pose (SPEC section 5, the authors' gains)."""
+"""Line-following controller on the estimated pose (docs/method.md section 5, the authors'
+gains)."""
 
 import math
 

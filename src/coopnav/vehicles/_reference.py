@@ -1,4 +1,4 @@
-"""Reference lanes and speeds (paper section IV; SPEC section 5)."""
+"""Reference lanes and speeds (paper section IV; docs/method.md section 5)."""
 
 from dataclasses import dataclass
 
