@@ -21,6 +21,7 @@ from typing import Any
 from coopnav.bench._flights import TRIAL_UAVS, progress_lines, warmed_trial
 from coopnav.bench._scene import SEED
 from coopnav.bench._settings import BenchSettings, Log
+from coopnav.estimation._parallel import layout
 from coopnav.simulation import run_trial
 
 #: Niceness of the low-priority competitors (the lowest priority Unix has).
@@ -77,20 +78,32 @@ def competitors(count: int, nice: int = 0, core: int = -1
                 process.wait()
 
 
-def _flight_s(mode: str, settings: BenchSettings, log: Log) -> tuple[float, float]:
-    """Wall times (s) of one trial of ``mode`` (N = :data:`TRIAL_UAVS`) alone and then
-    beside one competitor pinned to :func:`last_core`."""
+#: What each trial is flown beside, by the suffix of its figure: ``(competitors, niceness,
+#: pinned to the last core)``. The tracked trial is flown beside all three, in this order; the
+#: per-vehicle one (several minutes a flight) alone and beside one competitor.
+LOADS = {"idle": (0, 0, False), "loaded": (1, 0, True),
+         "low_priority": (LOW_PRIORITY_COUNT, LOW_PRIORITY, False)}
+MODES = {"trial_tracked": ("tracked", ("idle", "loaded", "low_priority")),
+         "trial_per_vehicle": ("per-vehicle", ("idle", "loaded"))}
+
+
+def _walls(mode: str, loads: tuple[str, ...], settings: BenchSettings, log: Log
+           ) -> dict[str, float]:
+    """Wall time (s) of one trial of ``mode`` (N = :data:`TRIAL_UAVS`) beside each of
+    ``loads`` (:data:`LOADS`), one after the other, after one warm-up flight."""
     config, navigation_map = warmed_trial(TRIAL_UAVS, mode, settings.trial_duration_s,
                                           settings.trial_particles)
-    walls = []
-    for loaded in (False, True):
-        name = f"trial N={TRIAL_UAVS} {mode}{' beside a competitor' if loaded else ''}"
-        with competitors(1 if loaded else 0, core=last_core()):
+    walls = {}
+    for load in loads:
+        count, nice, pinned = LOADS[load]
+        name = f"trial N={TRIAL_UAVS} {mode}" + (
+            f" beside {count} competitor(s) at nice {nice}" if count else "")
+        with competitors(count, nice=nice, core=last_core() if pinned else -1):
             start = time.perf_counter()
             run_trial(config, SEED, navigation_map, progress=progress_lines(name, log))
-            walls.append(time.perf_counter() - start)
-        log(f"  {name}: {walls[-1]:.3g} s")
-    return walls[0], walls[1]
+            walls[load] = time.perf_counter() - start
+        log(f"  {name}: {walls[load]:.3g} s")
+    return walls
 
 
 def loaded_trials(settings: BenchSettings, log: Log) -> dict[str, Any]:
@@ -98,30 +111,21 @@ def loaded_trials(settings: BenchSettings, log: Log) -> dict[str, Any]:
     alone and then beside one normal-priority competitor on one core; and the tracked trial
     beside :data:`LOW_PRIORITY_COUNT` competitors at niceness :data:`LOW_PRIORITY`.
 
-    Figures: ``trial_*_loaded_s`` and ``trial_*_idle_s`` (s) and their ratios
+    Figures: ``trial_*_idle_s`` and ``trial_*_loaded_s`` (s) and their ratios
     ``trial_*_loaded_slowdown`` (2 is a fair share of one core of two; 1 is no slowdown);
     ``trial_tracked_low_priority_s`` and its ratio to the idle tracked trial,
     ``trial_tracked_low_priority_slowdown``.
     """
     figures: dict[str, Any] = {}
-    for key, mode in (("trial_tracked", "tracked"), ("trial_per_vehicle", "per-vehicle")):
-        idle_s, loaded_s = _flight_s(mode, settings, log)
-        figures[f"{key}_idle_s"] = idle_s
-        figures[f"{key}_loaded_s"] = loaded_s
-        figures[f"{key}_loaded_slowdown"] = loaded_s / idle_s
-    config, navigation_map = warmed_trial(TRIAL_UAVS, "tracked", settings.trial_duration_s,
-                                          settings.trial_particles)
-    with competitors(LOW_PRIORITY_COUNT, nice=LOW_PRIORITY):
-        start = time.perf_counter()
-        run_trial(config, SEED, navigation_map)
-        low_s = time.perf_counter() - start
-    log(f"  trial N={TRIAL_UAVS} tracked beside {LOW_PRIORITY_COUNT} nice-{LOW_PRIORITY} "
-        f"competitors: {low_s:.3g} s")
-    figures["trial_tracked_low_priority_s"] = low_s
-    figures["trial_tracked_low_priority_slowdown"] = low_s / figures["trial_tracked_idle_s"]
+    for key, (mode, loads) in MODES.items():
+        walls = _walls(mode, loads, settings, log)
+        for load, wall_s in walls.items():
+            figures[f"{key}_{load}_s"] = wall_s
+            if load != "idle":
+                figures[f"{key}_{load}_slowdown"] = wall_s / walls["idle"]
     figures["loaded_settings"] = {
         "duration_s": settings.trial_duration_s, "particles": settings.trial_particles,
         "uavs": TRIAL_UAVS, "seed": SEED, "competitor_core": last_core(),
         "low_priority": {"count": LOW_PRIORITY_COUNT, "nice": LOW_PRIORITY},
-        "layout": os.environ.get("COOPNAV_PARALLEL", "adaptive")}
+        "layout": layout()}
     return figures
