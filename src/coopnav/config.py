@@ -2,7 +2,8 @@
 
 Every quantity carries its unit in its name. Values default to the paper's baseline
 (Yang et al., 2020, section IV and Table 1; the values it leaves open are settled in
-docs/method.md section 5), so ``Config()`` *is* the ``paper`` preset.
+docs/method.md section 5) but for the CRL EKF's noise model: the default is a consistent
+filter, the ``paper`` preset the authors' tuning (their Table 3 distance errors come from it).
 """
 
 from __future__ import annotations
@@ -214,8 +215,9 @@ class FilterConfig(Section):
     process_noise_scale: float = Field(
         10.0, gt=0, description="particle propagation noise as a multiple of the odometry noise"
     )
-    gamma_sigma_deg: float = Field(
-        0.001, ge=0, description="random-walk sigma of the group rotation gamma per radio step"
+    gamma_sigma_deg: float | None = Field(
+        None, ge=0, description="random-walk sigma of the group rotation gamma per radio "
+        "step; none: from the growth of the EKF's rotation variance (docs/method.md section 4)"
     )
     resampling: Literal["systematic", "stratified", "residual", "multinomial"] = "systematic"
     resample_threshold: float = Field(
@@ -223,7 +225,7 @@ class FilterConfig(Section):
     )
     jitter_m: float = Field(0.0, ge=0, description="position jitter after resampling")
     ekf_noise: Literal["authors", "consistent"] = Field(
-        "authors", description="CRL EKF noise model: the authors' Q and R (reproduce the "
+        "consistent", description="CRL EKF noise model: the authors' Q and R (reproduce the "
         "paper's distance errors) or the sensors' own noise (a consistent filter)"
     )
     ekf_process_noise_scale: float = Field(
@@ -398,11 +400,12 @@ class Config(Section):
         return self
 
 
-#: Named starting points. ``paper``: the paper's baseline (the defaults). ``demo``: what
+#: Named starting points. ``paper``: the paper's baseline (the defaults with the authors' EKF
+#: noise, docs/method.md section 3). ``demo``: what
 #: ``coopnav run`` flies with no arguments: 4 UAVs for 5 minutes, 2,000 particles
 #: (docs/method.md section 4: 2,000 did as well as 10,000), done in well under a minute.
 PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {},
+    "paper": {"filter": {"ekf_noise": "authors"}},
     "demo": {"scenario": {"n_uavs": 4, "duration_s": 300.0}, "filter": {"particles": 2000}},
 }
 

@@ -37,7 +37,8 @@ def distance_error_series(record: TrialRecord) -> tuple[
     error_m
         ``(R', P)`` errors of the pairs ``numpy.triu_indices(N, 1)``.
     measured
-        ``(P,)`` whether the schedule ever ranges the pair.
+        ``(P,)`` whether the pair is "measured": with an EKF, whether the tracked UAV's EKF
+        used a range of it (``record.ranges_by_pair``); else whether the schedule ranges it.
     """
     n = record.config.scenario.n_uavs
     tracked = record.config.scenario.tracked_uav
@@ -56,9 +57,24 @@ def distance_error_series(record: TrialRecord) -> tuple[
     time_s = np.asarray(steps * record.dt_s, dtype=np.float64)
     present = flying(record, time_s)
     error[~(present[:, i] & present[:, j])] = np.nan
-    pairs = record.schedule.measured_pairs
-    measured = np.array([(a, b) in pairs for a, b in zip(i, j, strict=True)], dtype=bool)
+    if record.ranges_by_pair is not None:
+        measured = record.ranges_by_pair[i, j] > 0
+    else:
+        pairs = record.schedule.measured_pairs
+        measured = np.array([(a, b) in pairs for a, b in zip(i, j, strict=True)], dtype=bool)
     return time_s, np.asarray(error), measured
+
+
+def range_counts(record: TrialRecord) -> tuple[int, int]:
+    """``(used, lost)``: the ranges that reached the tracked UAV's EKF, and those taken by the
+    radios through its last filter step that never did (0, 0 without an EKF)."""
+    if record.ranges_by_pair is None:
+        return 0, 0
+    used = int(record.ranges_by_pair.sum())
+    last = int(record.filter_radio_step[-1, record.config.scenario.tracked_uav])
+    partner = record.partner[:last + 1]
+    taken = (partner > np.arange(partner.shape[1])) & np.isfinite(record.range_m[:last + 1])
+    return used, int(taken.sum()) - used
 
 
 def best_fit_rotation(estimate_xy: NDArray[np.float64], truth_xy: NDArray[np.float64]
@@ -163,6 +179,7 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
     filter_time = float(filter_errors[:, tracked].mean()) if filter_errors.size else None
     lag = record.lag_steps[record.lag_steps >= 0]
     rotation, residual = shape_error_series(record)
+    ranges_used, ranges_lost = range_counts(record)
     return {
         "estimator": record.config.estimator,
         "n_uavs": record.config.scenario.n_uavs,
@@ -186,6 +203,8 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         "uavs_lost": int(np.isfinite(record.lost_at_s).sum()),
         "rejected_ranges": int(record.rejected_ranges[-1]) if record.rejected_ranges.size
         else 0,
+        "ranges_used": ranges_used,
+        "ranges_lost": ranges_lost,
         "config": record.config.model_dump(mode="json"),
     }
 

@@ -51,8 +51,10 @@ class TrialRecord:
     cooperative estimator also, per radio step: the filter output ``(R, N, 3)`` at each UAV's
     filter time ``filter_radio_step`` (k - s), the tracked UAV's CRL (EKF) estimate of every
     UAV's position ``(R, N, 2)`` at its filter time, and the particle filters' effective
-    sample size (NaN where no filter runs), and the count of ranges the tracked UAV's EKF
-    has rejected by its innovation gate (``filter.range_gate_probability``). ``lost_at_s``
+    sample size (NaN where no filter runs), the count of ranges that reached the tracked
+    UAV's EKF, and of those its innovation gate rejected (``filter.range_gate_probability``);
+    at the end, ``ranges_by_pair`` ``(N, N)``: the ranges of each pair i < j its EKF used
+    (``None`` without an EKF). ``lost_at_s``
     ``(N,)``: when each UAV was lost (``faults.uav_loss``), inf if never; from then on it
     stands still and sends nothing, and the metrics leave it out.
     """
@@ -79,8 +81,10 @@ class TrialRecord:
     filter_radio_step: NDArray[np.int64]
     crl_xy_m: NDArray[np.float64]
     ess: NDArray[np.float64]
+    ranges_used: NDArray[np.int64]
     rejected_ranges: NDArray[np.int64]
     lost_at_s: NDArray[np.float64]
+    ranges_by_pair: NDArray[np.int64] | None = None
     wall_time_s: float = 0.0
     events: list[tuple[int, float, str]] = field(default_factory=list)
     snapshots: list[Snapshot] = field(default_factory=list)
@@ -220,6 +224,7 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
         record.truth[k], record.estimate[k] = truth, estimator.poses()
         record.dead_reckoning[k] = baseline.poses()
     record.events = estimator.events()
+    record.ranges_by_pair = estimator.ranges_by_pair()
     record.wall_time_s = time.perf_counter() - started
     return record
 
@@ -284,6 +289,7 @@ def _empty_record(config: Config, seed: int | np.random.SeedSequence, schedule: 
         filter_estimate=np.full((n_radio, n, 3), np.nan),
         filter_radio_step=np.full((n_radio, n), -1, dtype=np.int64),
         crl_xy_m=np.full((n_radio, n, 2), np.nan), ess=np.full((n_radio, n), np.nan),
+        ranges_used=np.zeros(n_radio, dtype=np.int64),
         rejected_ranges=np.zeros(n_radio, dtype=np.int64), lost_at_s=np.full(n, np.inf),
         sensors=sensors,
     )

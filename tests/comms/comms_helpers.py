@@ -44,30 +44,40 @@ def schedules(draw: st.DrawFn, max_n: int = 9, max_period: int = 4) -> Schedule:
         raise
 
 
-def reference_holdings(n: int, history: list[set[tuple[int, int]]]
-                       ) -> tuple[list[int], list[dict[int, set[int]]]]:
-    """What each UAV must hold after the steps of ``history`` (the links up at each step).
+class ReferenceStores:
+    """What each UAV's store can have reached, stepped with Python sets (independent code).
 
-    Independent of the network code: for every entry (k, j) follow its time-respecting paths
-    (one hop per step, both ways over an up link, starting at step k), then apply the drop
-    rule to the result: newest complete packet per UAV, packets older than it dropped.
-    Returns the newest complete step per UAV (-1: none) and, per UAV, step -> source UAVs.
+    ``reached[i]`` holds every ``(k, j)`` whose entry d_k^(j) reached UAV i along
+    time-respecting paths (one hop per step, both ways over an up link) if no store ever
+    forgot anything; ``ready[i]`` the newest step through which every packet is complete in
+    it; ``lags[k][j]`` the lag entry d_k^(j) carries (``k - ready[j]`` before step k, capped).
     """
-    steps = len(history)
-    reached = {}
-    for k in range(steps):
-        for j in range(n):
-            have = {j}
-            for t in range(k, steps):
-                have = have | {b for a, b in history[t] if a in have} | {
-                    a for a, b in history[t] if b in have}
-            reached[k, j] = have
-    newest = []
-    holdings = []
-    for i in range(n):
-        complete = [k for k in range(steps) if all(i in reached[k, j] for j in range(n))]
-        nc = max(complete, default=-1)
-        newest.append(nc)
-        holdings.append({k: {j for j in range(n) if i in reached[k, j]}
-                         for k in range(max(nc, 0), steps)})
-    return newest, holdings
+
+    def __init__(self, n: int, max_lag: int = 255) -> None:
+        self.n = n
+        self.max_lag = max_lag
+        self.reached: list[set[tuple[int, int]]] = [set() for _ in range(n)]
+        self.ready = [-1] * n
+        self.newest_complete = [-1] * n
+        self.lags: list[list[int]] = []
+        self.steps = 0
+
+    def step(self, links: set[tuple[int, int]]) -> None:
+        k = self.steps
+        self.lags.append([min(k - self.ready[j], self.max_lag) for j in range(self.n)])
+        for i in range(self.n):
+            self.reached[i].add((k, i))
+        before = [set(r) for r in self.reached]
+        for a, b in links:
+            self.reached[a] |= before[b]
+            self.reached[b] |= before[a]
+        for i in range(self.n):
+            complete = [s for s in range(k + 1) if self.holds(i, s) == set(range(self.n))]
+            self.newest_complete[i] = max(complete, default=-1)
+            while self.ready[i] < k and self.ready[i] + 1 in complete:
+                self.ready[i] += 1
+        self.steps += 1
+
+    def holds(self, uav: int, step: int) -> set[int]:
+        """The UAVs whose entry of ``step`` has reached ``uav``."""
+        return {j for s, j in self.reached[uav] if s == step}

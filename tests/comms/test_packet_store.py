@@ -5,7 +5,7 @@ from __future__ import annotations
 import hypothesis.strategies as st
 import numpy as np
 import pytest
-from comms_helpers import reference_holdings, schedules
+from comms_helpers import ReferenceStores, schedules
 from hypothesis import given, settings
 
 from coopnav.comms import (
@@ -15,8 +15,12 @@ from coopnav.comms import (
     make_entries,
     make_schedule,
     paper_schedule,
+    worst_rounds,
 )
 from coopnav.errors import CoopnavError
+
+#: The fields of an entry its UAV measured (the network adds the lag).
+MEASURED = ("uav", "partner", "speed_mps", "yaw_rate_rps", "range_m", "magnetic_nt")
 
 
 def random_entries(rng: np.random.Generator, partner: np.ndarray) -> np.ndarray:
@@ -26,45 +30,51 @@ def random_entries(rng: np.random.Generator, partner: np.ndarray) -> np.ndarray:
 
 
 def run_pair(schedule, loss, seed, steps):
-    """A fast and a payload network, same seed; returns both, the link history, the entries."""
+    """A fast and a payload network, same seed, beside the set reference; returns all three
+    and the entries sent (with the lags the reference gives them)."""
     fast = CommsNetwork(schedule, loss=loss, rng=np.random.default_rng(seed))
     real = CommsNetwork(schedule, loss=loss, rng=np.random.default_rng(seed), payloads=True)
+    reference = ReferenceStores(schedule.n)
     values = np.random.default_rng(seed + 1)
-    history, sent = [], []
+    sent = []
     for _ in range(steps):
         links = fast.links()
         np.testing.assert_array_equal(real.links(), links)
-        history.append({(int(a), int(b)) for a, b in links})
         entries = random_entries(values, fast.partners())
-        sent.append(entries)
         fast.step(entries)
         real.step(entries)
+        reference.step({(int(a), int(b)) for a, b in links})
+        entries["lag"] = reference.lags[-1]
+        sent.append(entries)
         np.testing.assert_array_equal(real.last_exchange_bytes, fast.last_exchange_bytes)
-    return fast, real, history, sent
+        for network in (fast, real):
+            check_against_reference(network, reference, sent)
+    return fast, real, reference, sent
+
+
+def check_against_reference(network, reference, sent):
+    """Every packet a store holds holds all that reached it; one it no longer holds had
+    been filtered there (a packet is forgotten only once every UAV has filtered it); the
+    entries read are those sent; ready and newest complete steps are the reference's."""
+    np.testing.assert_array_equal(network.newest_complete, reference.newest_complete)
+    np.testing.assert_array_equal(network.ready_through, reference.ready)
+    for i in range(network.n):
+        store = network.store(i)
+        for k in range(network.step_index):
+            held = np.flatnonzero(store.holds(k))
+            if held.size:
+                assert set(held) == reference.holds(i, k), (i, k)
+                assert store.entries(k).tobytes() == sent[k][held].tobytes(), (i, k)
+            else:
+                assert k <= reference.ready[i] or not reference.holds(i, k), (i, k)
+        assert store.is_complete(network.newest_complete[i]) or network.newest_complete[i] < 0
 
 
 @settings(max_examples=60, deadline=None)
 @given(schedule=schedules(), loss=st.sampled_from([0.0, 0.2, 0.5, 0.8]),
        seed=st.integers(0, 2**16), steps=st.integers(1, 40))
 def test_stores_hold_exactly_what_reached_them(schedule, loss, seed, steps):
-    fast, real, history, sent = run_pair(schedule, loss, seed, steps)
-    newest, holdings = reference_holdings(schedule.n, history)
-    for network in (fast, real):
-        np.testing.assert_array_equal(network.newest_complete, newest)
-        for i in range(schedule.n):
-            store = network.store(i)
-            for k in range(steps):
-                expected = holdings[i].get(k, set())
-                assert set(np.flatnonzero(store.holds(k))) == expected, (i, k)
-                assert store.is_complete(k) == (len(expected) == schedule.n)
-            assert store.steps() == sorted(k for k, js in holdings[i].items() if js)
-    for i in range(schedule.n):
-        for k in range(steps):
-            decoded = real.store(i).entries(k)
-            held = sorted(holdings[i].get(k, set()))
-            assert decoded["uav"].tolist() == held
-            assert decoded.tobytes() == sent[k][held].tobytes()
-            assert fast.store(i).entries(k).tobytes() == decoded.tobytes()
+    run_pair(schedule, loss, seed, steps)
 
 
 @settings(max_examples=30, deadline=None)
@@ -81,38 +91,39 @@ def test_a_uav_learns_nothing_from_a_step_without_an_up_link(schedule, seed, ste
                 assert not (real.store(i).holds(k) & ~had).any()
 
 
-def test_newest_complete_packet_and_drop_rule_on_the_paper_cycle():
-    schedule = paper_schedule(8)
-    network = CommsNetwork(schedule, payloads=True)
-    rng = np.random.default_rng(3)
-    sent = []
-    for _ in range(30):
-        sent.append(random_entries(rng, network.partners()))
-        network.step(sent[-1])
-        for i in range(8):
-            store = network.store(i)
-            newest = store.newest_complete()
-            assert newest is not None or network.step_index < 3
-            if newest is not None:
-                k, entries = newest
-                assert entries.tobytes() == sent[k].tobytes()
-                assert min(store.steps()) == k
-                assert all(not store.is_complete(later) for later in store.steps() if later > k)
+def test_a_packet_is_forgotten_once_every_uav_has_filtered_it():
+    """Without loss, on the paper's cycle at odd and even N, a store forgets each packet
+    within a few rounds of every UAV filtering it, and keeps its newest complete one."""
+    for n in (7, 8, 15):
+        schedule = paper_schedule(n)
+        network = CommsNetwork(schedule, payloads=True)
+        rng = np.random.default_rng(3)
+        rounds = worst_rounds(schedule)
+        for _ in range(12 * schedule.period + 4 * rounds):
+            network.step(random_entries(rng, network.partners()))
+            everywhere = int(network.ready_through.min())
+            for i in range(n):
+                store = network.store(i)
+                assert network.newest_complete[i] in [*store.steps(), -1]
+                assert all(k > everywhere - 2 * rounds or k == network.newest_complete[i]
+                           for k in store.steps()), (n, i, store.steps())
+        assert len(network._steps) <= 8 * rounds
 
 
-def test_window_grows_under_heavy_loss_and_keeps_every_live_packet():
+def test_window_grows_under_heavy_loss_and_keeps_every_packet_until_filtered():
     schedule = knodel_schedule(12)
     fast = CommsNetwork(schedule, loss=0.95, rng=np.random.default_rng(7))
-    history = []
+    reference = ReferenceStores(12)
+    sent = []
     for _ in range(120):
-        history.append({(int(a), int(b)) for a, b in fast.links()})
-        fast.step()
-    newest, holdings = reference_holdings(12, history)
+        links = {(int(a), int(b)) for a, b in fast.links()}
+        entries = random_entries(np.random.default_rng(len(sent)), fast.partners())
+        fast.step(entries)
+        reference.step(links)
+        entries["lag"] = reference.lags[-1]
+        sent.append(entries)
     assert len(fast._steps) > 16
-    np.testing.assert_array_equal(fast.newest_complete, newest)
-    for i in range(12):
-        assert {k: set(np.flatnonzero(fast.store(i).holds(k))) for k in holdings[i]} == \
-            holdings[i]
+    check_against_reference(fast, reference, sent)
 
 
 @pytest.mark.parametrize("payloads", [False, True])
@@ -126,7 +137,7 @@ def test_messages_carry_the_senders_live_packets_oldest_first(payloads):
         store = network.store(uav)
         assert sender == uav
         assert [k for k, _ in packets] == store.steps()
-        assert packets[0][0] == network.newest_complete[uav]
+        assert network.newest_complete[uav] in [k for k, _ in packets]
         for k, entries in packets:
             assert entries.tobytes() == store.entries(k).tobytes()
 
@@ -141,44 +152,6 @@ def test_bad_arguments():
         network.step(np.zeros(3, dtype=network._truth.dtype))
     with pytest.raises(IndexError):
         network.store(4)
-
-
-@pytest.mark.parametrize("payloads", [False, True])
-def test_a_dropped_packet_keeps_what_the_store_held_until_the_next_step(payloads):
-    """After each step, a packet older than the newest complete one is gone from the store,
-    and ``dropped_entries`` gives what the store held of it when it went: at least what it held
-    after the step before, from the step's measured entries, and nothing of packets kept."""
-    n = 7
-    network = CommsNetwork(make_schedule("paper", n), loss=0.3, rng=np.random.default_rng(2),
-                           payloads=payloads)
-    rng = np.random.default_rng(4)
-    before: dict[tuple[int, int], np.ndarray] = {}
-    truth = {}
-    drops = 0
-    for step in range(80):
-        entries = make_entries(rng.normal(50, 1, n), rng.normal(0, 0.01, n),
-                               rng.normal(1000, 1, n), rng.normal(0, 100, n), np.full(n, -1))
-        network.step(entries)
-        truth[step] = entries
-        for uav in range(n):
-            store = network.store(uav)
-            for (who, k), held in before.items():
-                if who != uav:
-                    continue
-                dropped = store.dropped_entries(k)
-                if k in store.steps():
-                    assert dropped is None
-                    continue
-                if k < network.newest_complete[uav] and held.size:
-                    assert dropped is not None
-                    assert set(held["uav"].tolist()) <= set(dropped["uav"].tolist())
-                    uavs = dropped["uav"].astype(int)
-                    np.testing.assert_array_equal(dropped["magnetic_nt"],
-                                                  truth[k]["magnetic_nt"][uavs])
-                    drops += 1
-        before = {(uav, k): network.store(uav).entries(k)
-                  for uav in range(n) for k in network.store(uav).steps()}
-    assert drops > 50
 
 
 @pytest.mark.parametrize("payloads", [False, True])
@@ -199,7 +172,8 @@ def test_reads_are_the_steps_own_shared_by_stores_that_hold_the_same(payloads):
             for k in store.steps():
                 entries = store.entries(k)
                 held = np.flatnonzero(store.holds(k))
-                assert entries.tobytes() == sent[k][held].tobytes(), (uav, k)
+                for name in MEASURED:
+                    assert entries[name].tobytes() == sent[k][held][name].tobytes(), (uav, k)
                 assert not entries.flags.writeable
                 key = (k, held.tobytes())
                 if key in reads:

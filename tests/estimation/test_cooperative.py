@@ -5,13 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coopnav import simulation
-from coopnav.comms import ENTRY_DTYPE
 from coopnav.config import resolve_config
-from coopnav.estimation.cooperative import _Plan
 from coopnav.maps import synthetic_map
 from coopnav.metrics import filter_time_errors_m, position_errors_m, summarize
-from coopnav.simulation import make_estimator, run_trial
+from coopnav.simulation import run_trial
 
 
 @pytest.fixture(autouse=True)
@@ -129,74 +126,12 @@ def test_particle_snapshots_are_kept_for_the_tracked_uav(per_vehicle_record):
     assert np.all(np.diff([s.time_s for s in snaps]) > 0)
 
 
-def test_packets_dropped_before_completing_still_feed_the_ekf(small_map):
+def test_packets_completing_late_still_feed_the_ekf(small_map):
     # With the paper's schedule for N = 16, packets of one phase complete after the next
-    # phase's and are dropped from the store; the EKF must still use what was received of
-    # them, or it loses a third of its ranges and the shape drifts apart (seen: 7.5 m).
+    # phase's; the paper's stores drop them, and the EKF lost a third of its ranges (seen:
+    # 7.5 m). Kept until every UAV has filtered them, every range reaches the EKF.
     config = cooperative(16, "tracked", 240.0, "sensors.bias_fraction=0.1",
                          "trajectory.lane_spacing_m=500", "filter.ekf_noise=consistent")
-    record = run_trial(config, 0, small_map)
-    assert summarize(record)["distance_error_measured_m"] < 0.5
-
-
-def _fly_keeping_estimator(config, seed, nav_map, monkeypatch, *, own_ekfs):
-    """The trial's record and its estimator; ``own_ekfs``: every UAV starts with an EKF of
-    its own (the reference: no UAV's EKF steps for another)."""
-    made = []
-
-    def keep(*args, **kwargs):
-        estimator = make_estimator(*args, **kwargs)
-        if own_ekfs:
-            estimator._ekf = {i: ekf.copy() for i, ekf in estimator._ekf.items()}
-        made.append(estimator)
-        return estimator
-
-    monkeypatch.setattr(simulation, "make_estimator", keep)
-    record = run_trial(config, seed, nav_map)
-    return record, made[0]
-
-
-@pytest.mark.parametrize("extra", [
-    (),
-    ("comms.loss_probability=0.3",),
-    ("faults.uav_loss=[{uav=1, time_s=20}]", "comms.silence_timeout_s=3",
-     "comms.loss_probability=0.1"),
-], ids=["lossless", "link-loss", "uav-loss"])
-def test_uavs_with_the_same_inputs_share_one_ekf_with_the_same_numbers(small_map, monkeypatch,
-                                                                        extra):
-    config = cooperative(5, "per-vehicle", 60.0, "filter.particles=100", *extra)
-    shared, estimator = _fly_keeping_estimator(config, 2, small_map, monkeypatch,
-                                               own_ekfs=False)
-    alone, reference = _fly_keeping_estimator(config, 2, small_map, monkeypatch, own_ekfs=True)
-    for name in ("estimate", "filter_estimate", "crl_xy_m", "ess"):
-        np.testing.assert_array_equal(getattr(shared, name), getattr(alone, name), err_msg=name)
-    for uav in estimator.filtering:
-        ours, theirs = estimator._ekf[uav], reference._ekf[uav]
-        np.testing.assert_array_equal(ours.x, theirs.x)
-        np.testing.assert_array_equal(ours.P, theirs.P)
-        assert ours.rejected_ranges == theirs.rejected_ranges
-    objects = {id(estimator._ekf[uav]) for uav in estimator.filtering}
-    steps = set(estimator._filter_step.values())
-    if not extra:
-        # The stores hold the same packets, some a step later: one EKF per filter step.
-        assert len(objects) == len(steps) < len(estimator.filtering)
-    else:
-        assert len(objects) > len(steps)  # the stores differ: copies were taken
-
-
-def test_a_plans_signature_tells_apart_what_its_ekf_would_be_given():
-    entries = np.zeros(3, dtype=ENTRY_DTYPE)
-    entries["uav"] = [0, 1, 2]
-    entries["range_m"] = [100.0, 100.0, np.nan]
-    fewer, other_range = entries[:2], entries.copy()
-    other_range["range_m"][1] = 100.5
-    plan = _Plan((), ((4, entries[:2], entries), (5, entries, entries)))
-    assert plan.signature() == _Plan((), ((4, fewer.copy(), entries.copy()),
-                                          (5, entries.copy(), entries.copy()))).signature()
-    for other in (_Plan((), ((4, entries, entries), (5, entries, entries))),
-                  _Plan((), ((4, None, entries), (5, entries, entries))),
-                  _Plan((), ((4, entries[:2], entries), (5, other_range, entries))),
-                  _Plan((), ((4, entries[:2], other_range), (5, entries, entries))),
-                  _Plan((), ((5, entries, entries),)),
-                  _Plan((2,), ((4, entries[:2], entries), (5, entries, entries)))):
-        assert other.signature() != plan.signature()
+    summary = summarize(run_trial(config, 0, small_map))
+    assert summary["distance_error_measured_m"] < 0.5
+    assert summary["ranges_lost"] == 0 and summary["ranges_used"] > 0

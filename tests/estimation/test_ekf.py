@@ -516,3 +516,53 @@ def test_predict_and_update_refuses_mismatched_ranges():
     with pytest.raises(ValueError):
         ekf.predict_and_update(np.ones(2), np.zeros(3), DT_S, None, np.zeros((0, 2)),
                                np.ones(0), np.ones(0))
+
+
+def test_rotation_variance_is_that_of_the_best_fit_rotation():
+    """The EKF's rotation variance against the spread of the Procrustes angle (the metric's
+    own code) of shapes drawn from N(x, P), for a covariance with correlations."""
+    from coopnav.metrics import best_fit_rotation
+
+    rng = np.random.default_rng(8)
+    poses = np.column_stack([rng.uniform(-800, 800, 5), rng.uniform(-600, 600, 5),
+                             rng.uniform(-np.pi, np.pi, 5)])
+    ekf = RangingEKF(poses, SIGMA_V_MPS, SIGMA_W_RPS)
+    root = rng.normal(0.0, 1.5, (15, 15))
+    ekf.P = root @ root.T
+    draws = rng.multivariate_normal(ekf.x, ekf.P, 40_000).reshape(-1, 5, 3)[:, :, :2]
+    angles, _ = best_fit_rotation(draws, np.broadcast_to(poses[:, :2], draws.shape))
+    assert ekf.rotation_variance() == pytest.approx(np.var(angles), rel=0.03)
+
+
+def test_rotation_variance_is_zero_for_an_exact_shape_and_grows_without_ranges_to_see_it():
+    # A formation (one heading, one speed): the common rotation stays unobservable.
+    poses = np.array([[0.0, 0.0, 0.0], [0.0, 500.0, 0.0], [300.0, -400.0, 0.0]])
+    exact = RangingEKF(poses, SIGMA_V_MPS, SIGMA_W_RPS, initial_sigma_xy_m=0.0,
+                       initial_sigma_heading_rad=0.0)
+    assert exact.rotation_variance() == 0.0
+    assert RangingEKF(poses[:1], SIGMA_V_MPS, SIGMA_W_RPS).rotation_variance() == 0.0
+    ekf = RangingEKF(poses, SIGMA_V_MPS, SIGMA_W_RPS)
+    spread = np.sum((poses[:, :2] - poses[:, :2].mean(axis=0)) ** 2)
+    # Isotropic 1 m position errors: var = sigma^2 / sum |q|^2.
+    assert ekf.rotation_variance() == pytest.approx(INITIAL_SIGMA_XY_M**2 / spread)
+    pairs = np.array([[0, 1], [1, 2], [0, 2]])
+    variances = [ekf.rotation_variance()]
+    for _ in range(300):
+        ekf.predict(np.full(3, 50.0), np.zeros(3), DT_S)
+        true = np.linalg.norm(ekf.x.reshape(-1, 3)[pairs[:, 0], :2]
+                              - ekf.x.reshape(-1, 3)[pairs[:, 1], :2], axis=1)
+        ekf.update_ranges(pairs, true, SIGMA_RANGE_M)
+        variances.append(ekf.rotation_variance())
+    assert variances[-1] > 2 * variances[0]
+    assert np.all(np.diff(variances[::10]) > 0)
+    # A partner flying another way makes the rotation of positions alone observable.
+    ekf.x[8] += 0.3
+    for _ in range(300):
+        ekf.predict(np.full(3, 50.0), np.zeros(3), DT_S)
+    ekf_before = ekf.rotation_variance()
+    for _ in range(300):
+        ekf.predict(np.full(3, 50.0), np.zeros(3), DT_S)
+        true = np.linalg.norm(ekf.x.reshape(-1, 3)[pairs[:, 0], :2]
+                              - ekf.x.reshape(-1, 3)[pairs[:, 1], :2], axis=1)
+        ekf.update_ranges(pairs, true, SIGMA_RANGE_M)
+    assert ekf.rotation_variance() < ekf_before

@@ -54,10 +54,10 @@ def test_weighing_factors_are_the_likelihoods_in_numpy(numerator, dof):
 
 
 def entries(rows):
-    """Packet entries (uav, partner, speed, yaw rate, range, magnetic)."""
+    """Packet entries (uav, partner, speed, yaw rate, range, magnetic), lag 0."""
     out = np.zeros(len(rows), dtype=ENTRY_DTYPE)
     for k, row in enumerate(rows):
-        out[k] = row
+        out[k] = (*row, 0)
     return out
 
 

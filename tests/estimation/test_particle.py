@@ -322,7 +322,9 @@ def test_one_seed_one_result_whatever_the_thread_count(field_map, restore_thread
 def test_settings_from_config_and_validation():
     s = ParticleFilterSettings.from_config(FilterConfig())
     assert s.n_particles == 10_000 and s.resampling == "systematic"
-    assert s.gamma_sigma_rad == pytest.approx(math.radians(0.001))
+    assert s.gamma_sigma_rad == 0.0  # none set: the cooperative estimator gives the EKF's
+    fixed = ParticleFilterSettings.from_config(FilterConfig(gamma_sigma_deg=0.001))
+    assert fixed.gamma_sigma_rad == pytest.approx(math.radians(0.001))
     with pytest.raises(ValueError, match="unknown resampling"):
         replace(s, resampling="bootstrap")
     with pytest.raises(ValueError, match="resample_threshold"):

@@ -46,6 +46,8 @@ KERNEL_RTOL = 1e-9
 INTERP_SIGMA_M = 300.0
 #: Initial heading spread of the measured filter, rad (about half a degree).
 INITIAL_SIGMA_HEADING_RAD = 0.01
+#: The propagation kernel's gamma random walk per step (the authors' 0.001 deg).
+BENCH_GAMMA_SIGMA_RAD = math.radians(0.001)
 
 
 def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
@@ -244,7 +246,7 @@ def kernel_floor(settings: BenchSettings, log: Log) -> dict[str, Any]:
     key = np.uint64(SEED)
     propagate_s = best_of(lambda: kernels.propagate(
         px.copy(), py.copy(), heading.copy(), pgamma.copy(), trig.copy(), speed, yaw_rate, dt,
-        key, sigma_v, sigma_yaw_rate, math.radians(PAPER.filter.gamma_sigma_deg), True),
+        key, sigma_v, sigma_yaw_rate, BENCH_GAMMA_SIGMA_RAD, True),
         repeats, budget)
     weigh_s = {n: _weigh_time(n, m, rng, repeats, budget) for n in (TRIAL_UAVS, SCALE_UAVS)}
     steps = round(settings.trial_duration_s / radio_step_s())

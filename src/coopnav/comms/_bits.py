@@ -46,47 +46,59 @@ def exchange_pairs(held, first, second):
 
 
 @numba.njit(cache=True)
-def complete_and_drop(held, steps, expected, newest_complete, dropped_uav, dropped_step,
-                      dropped_held):
-    """Advance each UAV's newest complete packet (all the bits of ``expected[uav]`` held),
-    then clear its packets older than that, recording what it held of each in ``dropped_*``;
-    returns how many were recorded."""
+def settle(held, steps, stamp, expected, now, timeout, newest_complete, ready_through, known):
+    """The stores' bookkeeping after the exchange of step ``now``, for every UAV i:
+
+    1. ``known[i, j]``: the newest step through which UAV i has heard that UAV j filtered
+       every packet (``stamp`` of the entries of j that i holds: their step less their lag);
+    2. ``newest_complete[i]``: its newest packet holding every UAV it counts (``expected``);
+    3. ``ready_through[i]``: the newest step through which every packet is complete there, or
+       timed out (``timeout`` steps old; -1: never), so its filters may take them in order;
+    4. it forgets each packet that every UAV it counts has filtered, as far as it knows, and
+       each packet older than the timeout; never its newest complete one (the stand-in for
+       entries never received, and what it sends to bring others up).
+    """
     window, n, words = held.shape
     for slot in range(window):
-        step = steps[slot]
-        if step < 0:
+        if steps[slot] < 0:
             continue
         for uav in range(n):
-            if step <= newest_complete[uav]:
-                continue
-            complete = True
-            for w in range(words):
-                if held[slot, uav, w] & expected[uav, w] != expected[uav, w]:
-                    complete = False
-                    break
-            if complete:
+            for other in range(n):
+                holds = (held[slot, uav, other // 64] >> np.uint64(other % 64)) & np.uint64(1)
+                if holds and stamp[slot, other] > known[uav, other]:
+                    known[uav, other] = stamp[slot, other]
+    for uav in range(n):
+        for slot in range(window):
+            step = steps[slot]
+            if step > newest_complete[uav] and _complete(held, slot, uav, expected):
                 newest_complete[uav] = step
-    count = 0
-    for slot in range(window):
-        step = steps[slot]
-        if step < 0:
-            continue
-        for uav in range(n):
-            if step >= newest_complete[uav]:
+        while ready_through[uav] < now:
+            step = ready_through[uav] + 1
+            slot = step % window
+            held_here = steps[slot] == step and _complete(held, slot, uav, expected)
+            if not (held_here or (timeout >= 0 and step <= now - timeout)):
+                break
+            ready_through[uav] = step
+        floor = now
+        for other in range(n):
+            if (expected[uav, other // 64] >> np.uint64(other % 64)) & np.uint64(1):
+                floor = min(floor, known[uav, other])
+        for slot in range(window):
+            step = steps[slot]
+            if step < 0 or step == newest_complete[uav]:
                 continue
-            any_held = False
-            for w in range(words):
-                if held[slot, uav, w]:
-                    any_held = True
-            if not any_held:
-                continue
-            dropped_uav[count] = uav
-            dropped_step[count] = step
-            for w in range(words):
-                dropped_held[count, w] = held[slot, uav, w]
-                held[slot, uav, w] = 0
-            count += 1
-    return count
+            if step <= floor or (timeout >= 0 and step < now - timeout):
+                for w in range(words):
+                    held[slot, uav, w] = 0
+
+
+@numba.njit(cache=True)
+def _complete(held, slot, uav, expected):
+    """Whether UAV ``uav`` holds the entries of ``slot`` of every UAV it counts."""
+    for w in range(held.shape[2]):
+        if held[slot, uav, w] & expected[uav, w] != expected[uav, w]:
+            return False
+    return True
 
 
 @numba.njit(cache=True)

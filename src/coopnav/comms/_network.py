@@ -6,8 +6,14 @@ D_k of entries d_k^(j). At step k (see :mod:`coopnav.comms._propagation` for the
 1. every UAV puts its own entry d_k^(i) into its store;
 2. the partners of ``matching(k)`` whose link is up send each other everything they hold
    (all at once for ``full_exchange``); both end with the union;
-3. a packet holding the entries of all the UAVs a UAV counts in the group is complete; each
-   UAV drops its packets older than its newest complete one (they are no longer sent either).
+3. a packet holding the entries of all the UAVs a UAV counts in the group is complete. A
+   UAV's filters take the packets in step order, each once it is complete or timed out (as
+   old as the silence timeout): ``ready_through`` is the newest step through which they may.
+   A UAV forgets (and no longer sends) a packet once every UAV it counts has filtered it, as
+   far as it knows (each entry carries its UAV's lag), or once it is older than the timeout;
+   it keeps its newest complete packet. The paper drops every packet older than the newest
+   complete one instead, which loses, at odd N, the ranges of packets that complete late
+   (docs/method.md section 2): here no packet is forgotten before it reached every UAV.
 
 A UAV counts every UAV in the group until it has heard nothing of it for longer than the
 silence timeout: no entry of it of a recent step, nor a recent complete packet. It then leaves
@@ -34,6 +40,7 @@ from coopnav.comms import _bits
 from coopnav.comms._payload import (
     ENTRY_BYTES,
     ENTRY_DTYPE,
+    MAX_LAG,
     MESSAGE_HEADER_BYTES,
     PACKET_HEADER_BYTES,
     Packet,
@@ -96,6 +103,9 @@ class CommsNetwork:
         Per UAV, the step of its newest complete packet, -1 before the first.
     last_exchange_bytes
         Per link up at the last step, the encoded bytes sent both ways.
+    ready_through
+        Per UAV, the newest step through which every packet is complete in its store or timed
+        out, -1 before the first: its filters may take the packets up to it, in order.
     declared_lost
         ``(N, N)``: the step at which UAV i left UAV j out of its group for silence, -1 while
         it counts it.
@@ -129,6 +139,9 @@ class CommsNetwork:
         self.declared_lost = np.full((self.n, self.n), -1, dtype=np.int64)
         self.step_index = 0
         self.newest_complete = np.full(self.n, -1, dtype=np.int64)
+        self.ready_through = np.full(self.n, -1, dtype=np.int64)
+        # known[i, j]: the newest step through which UAV i knows UAV j has filtered.
+        self._known = np.full((self.n, self.n), -1, dtype=np.int64)
         self.last_exchange_bytes = np.zeros(0, dtype=np.int64)
         words = -(-self.n // _WORD_BITS)
         self._full = np.zeros(words, dtype=np.uint64)
@@ -142,9 +155,6 @@ class CommsNetwork:
         self._all_pairs = np.array([(i, j) for i in range(self.n) for j in range(i + 1, self.n)],
                                    dtype=np.intp).reshape(-1, 2)
         self._links: NDArray[np.intp] | None = None
-        self._dropped_uav = np.zeros(0, dtype=np.intp)
-        self._dropped_step = np.zeros(0, dtype=np.int64)
-        self._dropped_held = np.zeros((0, len(self._full)), dtype=np.uint64)
         # The entries read from the stores since the last step, by slot, store (with
         # payloads) and bitmask: the stores of a group usually hold the same packets.
         self._reads: dict[tuple[int, int, bytes], NDArray[np.void]] = {}
@@ -154,18 +164,22 @@ class CommsNetwork:
         self._steps = np.full(window, -1, dtype=np.int64)
         self._held = np.zeros((window, self.n, len(self._full)), dtype=np.uint64)
         self._truth = np.zeros((window, self.n), dtype=ENTRY_DTYPE)
+        # The step through which each entry's UAV had filtered: its step less its lag.
+        self._stamp = np.full((window, self.n), -1, dtype=np.int64)
         self._copies = np.zeros((window, self.n, self.n) if self.payloads else (0, 0, 0),
                                 dtype=ENTRY_DTYPE)
 
     def _grow(self) -> None:
         """Double the window, keeping every live packet in the slot of its step."""
         steps, held, truth, copies = self._steps, self._held, self._truth, self._copies
+        stamp = self._stamp
         self._allocate(2 * len(steps))
         used = np.flatnonzero(steps >= 0)
         slots = steps[used] % len(self._steps)
         self._steps[slots] = steps[used]
         self._held[slots] = held[used]
         self._truth[slots] = truth[used]
+        self._stamp[slots] = stamp[used]
         if self.payloads:
             self._copies[slots] = copies[used]
 
@@ -234,7 +248,9 @@ class CommsNetwork:
             if own.shape != (self.n,):
                 raise ValueError(f"expected {self.n} entries, got shape {own.shape}")
         own["uav"] = np.arange(self.n)
+        own["lag"] = np.minimum(self.step_index - self.ready_through, MAX_LAG)
         self._truth[slot] = own
+        self._stamp[slot] = self.step_index - own["lag"].astype(np.int64)
         alive = np.flatnonzero(self._lost_from > self.step_index)
         self._held[slot, alive, self._own_word[alive]] = self._own_bit[alive]
         if self.payloads:
@@ -242,7 +258,9 @@ class CommsNetwork:
             self._exchange_payloads(links)
         else:
             self._exchange_bits(links)
-        self._complete_and_drop()
+        _bits.settle(self._held, self._steps, self._stamp, self._expected, self.step_index,
+                     -1 if self._timeout is None else self._timeout, self.newest_complete,
+                     self.ready_through, self._known)
         self._detect_silence()
         self.step_index += 1
         self._links = None
@@ -320,16 +338,6 @@ class CommsNetwork:
         """Shape ``(n,)``: the UAVs that UAV ``uav`` counts in the group."""
         return self._bits(self._expected[uav])
 
-    def _complete_and_drop(self) -> None:
-        size = self._held.shape[0] * self.n
-        uav = np.empty(size, dtype=np.intp)
-        step = np.empty(size, dtype=np.int64)
-        held = np.empty((size, self._held.shape[2]), dtype=np.uint64)
-        count = _bits.complete_and_drop(self._held, self._steps, self._expected,
-                                        self.newest_complete, uav, step, held)
-        self._dropped_uav, self._dropped_step = uav[:count], step[:count]
-        self._dropped_held = held[:count]
-
     def _detect_silence(self) -> None:
         """Leave out of each UAV's group the UAVs it has no news of from the last
         ``silence_timeout_steps`` steps (an entry of such a step, or a complete packet of one,
@@ -345,10 +353,10 @@ class CommsNetwork:
         self.declared_lost[self._bits(silent)] = self.step_index
 
     def lag(self) -> NDArray[np.int64]:
-        """Per UAV, the age (steps) of its newest complete packet after the last step; -1 if
-        it has none yet."""
+        """Per UAV, how far (steps) its filters are behind after the last step: the age of
+        the newest packet of :attr:`ready_through`; -1 before the first."""
         last = self.step_index - 1
-        return np.where(self.newest_complete >= 0, last - self.newest_complete, -1)
+        return np.where(self.ready_through >= 0, last - self.ready_through, -1)
 
     def store(self, uav: int) -> PacketStore:
         """UAV ``uav``'s packet store (a live view)."""
@@ -406,16 +414,6 @@ class PacketStore:
         if slot is None:
             return np.zeros(0, dtype=ENTRY_DTYPE)
         return self.network._read(slot, self.uav, self.network._held[slot, self.uav])
-
-    def dropped_entries(self, step: int) -> NDArray[np.void] | None:
-        """The entries this store held of packet D_step when the last step dropped it (older
-        than a newer complete packet, read-only), or ``None`` if the last step dropped no
-        such packet here. Until the next step they are still in the slot of ``step``."""
-        net = self.network
-        found = np.flatnonzero((net._dropped_uav == self.uav) & (net._dropped_step == step))
-        if not found.size:
-            return None
-        return net._read(step % len(net._steps), self.uav, net._dropped_held[found[0]])
 
     def newest_complete(self) -> tuple[int, NDArray[np.void]] | None:
         """``(k, entries)`` of the newest complete packet, or ``None`` before the first."""

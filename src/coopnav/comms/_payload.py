@@ -20,9 +20,15 @@ ENTRY_DTYPE = np.dtype([
     ("yaw_rate_rps", "<f4"),
     ("range_m", "<f4"),
     ("magnetic_nt", "<f4"),
+    ("lag", "u1"),
 ])
 """One entry d_k^(j): the measuring UAV, its ranging partner (-1: none), speed (m/s), yaw
-rate (rad/s), range to the partner (m, NaN without one) and magnetic anomaly (nT)."""
+rate (rad/s), range to the partner (m, NaN without one), magnetic anomaly (nT), and ``k`` less
+the newest step through which UAV j had filtered every packet (:data:`MAX_LAG` for that many
+or more, or none yet)."""
+
+#: The largest lag an entry can carry; a longer one is sent as this (an older step: safe).
+MAX_LAG = 255
 
 PACKET_HEADER_DTYPE = np.dtype([("step", "<u4"), ("count", "<u2")])
 MESSAGE_HEADER_DTYPE = np.dtype([("sender", "<u2"), ("packets", "<u2")])

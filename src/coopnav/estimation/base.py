@@ -56,7 +56,12 @@ class Estimator(Protocol):
     def diagnostics(self) -> dict[str, NDArray[np.float64] | NDArray[np.int64]]:
         """Per-radio-step values to record, by :class:`~coopnav.simulation.TrialRecord` field
         (``filter_estimate``, ``filter_radio_step``, ``crl_xy_m``, ``ess``,
-        ``rejected_ranges``); may be empty."""
+        ``ranges_used``, ``rejected_ranges``); may be empty."""
+        ...
+
+    def ranges_by_pair(self) -> NDArray[np.int64] | None:
+        """``(N, N)`` ranges of each pair (i < j) that reached the tracked UAV's ranging
+        filter so far, or ``None`` without one."""
         ...
 
     def events(self) -> list[tuple[int, float, str]]:

@@ -1,12 +1,14 @@
 """The paper's two-step estimator on every UAV: CRL (ranging EKF) then CML (particle filter).
 
 Each filtering UAV runs its filters on the packets of its own store only (Yang et al., 2020,
-Fig. 4): when packet D_r becomes complete there, the EKF predicts with the group's odometry
-of step r and updates with its ranges; the particle filter predicts with the UAV's own
-odometry and weighs its particles by all N magnetic readings of step r at the positions the
-EKF's relative positions give. The filters therefore run s steps behind (s = the lag from the
-comms model), and the estimate handed to the controller at step k is the filter output at
-k - s plus the UAV's own dead reckoning from k - s to k (paper eq. 9).
+Fig. 4), in step order: when packet D_r and every older one are complete there (or timed out,
+:class:`coopnav.comms.CommsNetwork`), the EKF predicts with the group's odometry of step r and
+updates with its ranges; the particle filter predicts with the UAV's own odometry and weighs
+its particles by all N magnetic readings of step r at the positions the EKF's relative
+positions give. The filters therefore run s steps behind (s = the lag from the comms model),
+and the estimate handed to the controller at step k is the filter output at k - s plus the
+UAV's own dead reckoning from k - s to k (paper eq. 9). Every range taken reaches the EKF
+once, whatever the group's parity; the tracked UAV's EKF counts them by pair.
 
 A UAV that a filtering UAV's store leaves out of the group for silence (see
 :class:`coopnav.comms.CommsNetwork`) is dropped from that UAV's EKF, so its readings leave
@@ -37,16 +39,28 @@ from coopnav.sensors import SensorModel
 
 class _Plan(NamedTuple):
     """One UAV's EKF work in an exchange (:meth:`CooperativeEstimator._plan`): the UAVs to
-    drop, then ``(step, held entries or None, newest complete packet's entries)`` per packet."""
+    drop, then ``(step, held entries, newest complete packet's entries)`` per packet."""
 
     drops: tuple[int, ...]
-    packets: tuple[tuple[int, NDArray[np.void] | None, NDArray[np.void]], ...]
+    packets: tuple[tuple[int, NDArray[np.void], NDArray[np.void]], ...]
 
     def signature(self) -> tuple[object, ...]:
         """The plan as bytes: equal for two UAVs exactly when their EKFs would be given the
         same inputs."""
-        return (self.drops, *((step, None if held is None else held.tobytes(), latest.tobytes())
-                              for step, held, latest in self.packets))
+        return (self.drops, *((step, held.tobytes(), latest.tobytes())
+                               for step, held, latest in self.packets))
+
+
+class _Step(NamedTuple):
+    """What a particle filter takes of one EKF step (:meth:`CooperativeEstimator._crl`):
+    the packet's step, the relative positions ``(N, 2)`` and readings ``(N,)``, and gamma's
+    random-walk sigma for the step: ``filter.gamma_sigma_deg`` when set, else the square root
+    of the growth of the EKF's rotation variance over the step (docs/method.md section 4)."""
+
+    step: int
+    rel_xy: NDArray[np.float64]
+    readings: NDArray[np.float64]
+    gamma_sigma_rad: float
 
 
 class CooperativeEstimator:
@@ -113,6 +127,9 @@ class CooperativeEstimator:
             self._state_noise = None
             self._range_sigma = sensors.sigma_range_m
         self._filter_step = dict.fromkeys(self.filtering, -1)
+        gamma = config.filter.gamma_sigma_deg
+        self._gamma_sigma = None if gamma is None else float(np.deg2rad(gamma))
+        self._ranges_used = np.zeros((n, n), dtype=np.int64)
         # Several filters step at once on a pool of threads; one filter's kernels (tracked)
         # on a thread count that follows their measured speed.
         self._pool = filter_pool(len(self.filtering))
@@ -167,7 +184,7 @@ class CooperativeEstimator:
         sharing: dict[tuple[object, ...], list[int]] = {}
         for i, plan in plans.items():
             sharing.setdefault((id(self._ekf[i]), *plan.signature()), []).append(i)
-        outputs: dict[int, list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]] = {}
+        outputs: dict[int, list[_Step]] = {}
         for uavs in sharing.values():
             outputs.update(self._crl(uavs, plans[uavs[0]]))
         self._share_equal_ekfs()
@@ -183,11 +200,17 @@ class CooperativeEstimator:
     def diagnostics(self) -> dict[str, NDArray[np.float64] | NDArray[np.int64]]:
         """Filter outputs at filter time and their steps, the tracked UAV's CRL estimate of
         every UAV's position (at the tracked UAV's filter step), the ESS, and the ranges the
-        tracked UAV's EKF has rejected so far."""
+        tracked UAV's EKF has used and rejected so far."""
         t = self.tracked
         return {"filter_estimate": self.filter_poses, "filter_radio_step": self.filter_steps,
                 "crl_xy_m": self._ekf[t].poses[:, :2], "ess": self.ess(),
+                "ranges_used": np.array(self._ranges_used.sum(), dtype=np.int64),
                 "rejected_ranges": np.array(self._ekf[t].rejected_ranges, dtype=np.int64)}
+
+    def ranges_by_pair(self) -> NDArray[np.int64] | None:
+        """``(N, N)``: the ranges of each pair (i < j, upper triangle) that reached the tracked
+        UAV's EKF so far."""
+        return self._ranges_used.copy()
 
     def particle_cloud(self) -> NDArray[np.float64] | None:
         """The tracked UAV's particles ``(M, states)`` at its filter time."""
@@ -207,32 +230,30 @@ class CooperativeEstimator:
 
     def _plan(self, uav: int) -> _Plan:
         """What ``uav``'s EKF does in this exchange: drop the UAVs its store has left out of
-        the group, then step with each packet from its filter step to its store's newest
-        complete one. The packets before that one were dropped by this step (the paper's
-        rule): the filters take what the store held of them then."""
+        the group, then step with each packet after its filter step through the store's
+        ``ready_through`` (complete, or timed out with what the store holds of it)."""
         ekf = self._ekf[uav]
         left_out = self._network.declared_lost[uav] >= 0
         drops: tuple[int, ...] = ()
         if np.count_nonzero(left_out) > ekf.group_size - ekf.n_uavs:
             drops = tuple(int(other) for other in ekf.members[left_out[ekf.members]])
-        newest = int(self._network.newest_complete[uav])
-        if self._filter_step[uav] >= newest:
+        ready = int(self._network.ready_through[uav])
+        if self._filter_step[uav] >= ready:
             return _Plan(drops, ())
         store = self._network.store(uav)
-        latest = store.entries(newest)
-        packets = [(step, store.dropped_entries(step), latest)
-                   for step in range(self._filter_step[uav] + 1, newest)]
-        return _Plan(drops, (*packets, (newest, latest, latest)))
+        newest = store.newest_complete()
+        latest = store.entries(ready) if newest is None else newest[1]
+        return _Plan(drops, tuple((step, store.entries(step), latest)
+                                  for step in range(self._filter_step[uav] + 1, ready + 1)))
 
-    def _crl(self, uavs: list[int], plan: _Plan
-             ) -> dict[int, list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]]:
+    def _crl(self, uavs: list[int], plan: _Plan) -> dict[int, list[_Step]]:
         """The EKF's steps of ``plan`` on the EKF that ``uavs`` share. A packet's ``held``
-        entries are those of every UAV it counts when complete, some or none when it was
-        dropped incomplete; the newest complete packet's odometry stands in for entries never
-        received (0.2 s apart). Returns, per UAV, what the particle filter takes of each step:
-        ``(step, relative positions (N, 2), readings (N,))``."""
-        outputs: dict[int, list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]] = {
-            uav: [] for uav in uavs}
+        entries are those of every UAV it counts when complete, some or none when it timed
+        out; the newest complete packet's odometry (before the first, the newest timed-out
+        one's) stands in for entries never received. The
+        ranges given to the tracked UAV's EKF are counted by pair. Returns, per UAV, what the
+        particle filter takes of each step (:class:`_Step`)."""
+        outputs: dict[int, list[_Step]] = {uav: [] for uav in uavs}
         if not plan.drops and not plan.packets:
             return outputs
         ekf = self._own_ekf(uavs)
@@ -240,11 +261,19 @@ class CooperativeEstimator:
             ekf.drop(other)
         for step, held, latest in plan.packets:
             group_speed, group_yaw_rate, readings, pairs, ranges, sigma = filter_inputs(
-                self.n, latest, latest[:0] if held is None else held, self._range_sigma)
+                self.n, latest, held, self._range_sigma)
+            if self.tracked in uavs:
+                used = pairs[np.isin(pairs, ekf.members).all(axis=1)]
+                np.add.at(self._ranges_used, (used[:, 0], used[:, 1]), 1)
+            rotation_before = ekf.rotation_variance()
             ekf.predict_and_update(group_speed, group_yaw_rate, self._radio_dt,
                                    self._state_noise, pairs, ranges, sigma)
+            gamma_sigma = self._gamma_sigma
+            if gamma_sigma is None:
+                gamma_sigma = float(np.sqrt(max(ekf.rotation_variance() - rotation_before, 0.0)))
             for uav in uavs:
-                outputs[uav].append((step, ekf.relative_positions(uav), readings))
+                outputs[uav].append(_Step(step, ekf.relative_positions(uav), readings,
+                                          gamma_sigma))
                 self._filter_step[uav] = step
         return outputs
 
@@ -271,26 +300,26 @@ class CooperativeEstimator:
                 self._ekf[uav] = ekf
         return ekf
 
-    def _cml_steps(self, uav: int,
-                   steps: list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]) -> None:
+    def _cml_steps(self, uav: int, steps: list[_Step]) -> None:
         """``uav``'s particle filter over the steps :meth:`_crl` gave it; per-vehicle, its
         estimate then, while its particles are in cache. Touches only ``uav``'s filter and
         rows, so the filters of different UAVs may step at once."""
-        for step, rel_xy, readings in steps:
-            self._cml(uav, step, rel_xy, readings)
+        for step in steps:
+            self._cml(uav, step)
         if self.per_vehicle and steps:
             self.filter_poses[uav] = self._pf[uav].estimate()[:3]
             self.filter_steps[uav] = self._filter_step[uav]
 
-    def _cml(self, uav: int, step: int, rel_xy: NDArray[np.float64],
-             readings: NDArray[np.float64]) -> None:
-        """The particle filter's step on ``uav`` with packet D_step, from its EKF's
-        relative positions and the packet's readings (:meth:`_crl`)."""
+    def _cml(self, uav: int, step: _Step) -> None:
+        """The particle filter's step on ``uav`` with a packet, from its EKF's relative
+        positions, the packet's readings and gamma's random walk (:meth:`_crl`)."""
         pf = self._pf[uav]
-        speed, yaw_rate = self._odometry.at(step)
+        speed, yaw_rate = self._odometry.at(step.step)
         pf.predict(speed[:, uav], yaw_rate[:, uav], self._odometry_dt,
-                   self._sensors.sigma_v_mps[uav], self._sensors.sigma_yaw_rate_rps[uav])
-        pf.update(rel_xy, readings, self._sensors.sigma_mag_nt, (step + 1) * self._radio_dt)
+                   self._sensors.sigma_v_mps[uav], self._sensors.sigma_yaw_rate_rps[uav],
+                   step.gamma_sigma_rad)
+        pf.update(step.rel_xy, step.readings, self._sensors.sigma_mag_nt,
+                  (step.step + 1) * self._radio_dt)
 
     def _place(self) -> None:
         """Filter outputs at each UAV's filter time (per-vehicle: set as each filter ran),

@@ -64,6 +64,10 @@ class DeadReckoning:
         """Nothing beyond the pose estimates."""
         return {}
 
+    def ranges_by_pair(self) -> NDArray[np.int64] | None:
+        """Dead reckoning uses no ranges."""
+        return None
+
     def events(self) -> list[tuple[int, float, str]]:
         """Dead reckoning has no events."""
         return []

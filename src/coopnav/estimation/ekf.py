@@ -288,6 +288,27 @@ class RangingEKF:
         positions = self.x.reshape(-1, 3)[:, :2]
         return self._by_uav(positions - positions[self._member(reference)])
 
+    def rotation_variance(self) -> float:
+        """Variance (rad^2) of the rotation error of the group shape: the mode ranges cannot
+        observe (docs/method.md section 4).
+
+        To first order the best-fit rotation of the shape's positions p_j about their
+        centroid c by errors dp_j is ``theta = sum_j q_j x dp_j / sum_j |q_j|^2``, with
+        ``q_j = p_j - c`` and ``x`` the 2-D cross product (a common shift of the group adds
+        nothing, as ``sum_j q_j = 0``). So ``theta = w^T dx`` with ``w`` = ``(-q_y, q_x) / S``
+        at UAV j's position columns, ``S = sum_j |q_j|^2``, and its variance is
+        ``w^T P w``. Zero for a group of one, or of UAVs all at one point.
+        """
+        positions = self.x.reshape(-1, 3)[:, :2]
+        q = positions - positions.mean(axis=0)
+        spread = float(np.sum(q * q))
+        if self.n_uavs < 2 or spread == 0.0:
+            return 0.0
+        blocks = np.zeros((self.n_uavs, 3))
+        blocks[:, 0], blocks[:, 1] = -q[:, 1] / spread, q[:, 0] / spread
+        w = blocks.ravel()
+        return max(float(w @ self.P @ w), 0.0)
+
     def relative_covariance(self, i: int, j: int) -> NDArray[np.float64]:
         """``(2, 2)`` covariance of ``p_i - p_j``, m^2: ``P_ii + P_jj - P_ij - P_ji`` (xy parts)."""
         i, j = self._member(i), self._member(j)

@@ -138,7 +138,7 @@ class ParticleFilterSettings:
             n_particles=config.particles,
             likelihood_sigma_scale=config.likelihood_sigma_scale,
             process_noise_scale=config.process_noise_scale,
-            gamma_sigma_rad=math.radians(config.gamma_sigma_deg),
+            gamma_sigma_rad=math.radians(config.gamma_sigma_deg or 0.0),
             resampling=config.resampling,
             resample_threshold=config.resample_threshold,
             jitter_m=config.jitter_m,
@@ -217,7 +217,8 @@ class MagneticParticleFilter:
     # -- the filter steps --------------------------------------------------------------------
 
     def predict(self, speed_mps: ArrayLike, yaw_rate_rps: ArrayLike, dt_s: float,
-                sigma_v_mps: float, sigma_yaw_rate_rps: float) -> None:
+                sigma_v_mps: float, sigma_yaw_rate_rps: float,
+                gamma_sigma_rad: float | None = None) -> None:
         """Propagate the particles through ``K`` odometry samples (eq. 13), then step gamma.
 
         Parameters
@@ -230,6 +231,9 @@ class MagneticParticleFilter:
         sigma_v_mps, sigma_yaw_rate_rps
             The odometry's noise sigmas; each particle's own speed and yaw rate get
             ``process_noise_scale`` times them.
+        gamma_sigma_rad
+            This step's random-walk sigma of ``gamma``, rad (the cooperative estimator's,
+            from the EKF's rotation uncertainty); ``None``: ``settings.gamma_sigma_rad``.
         """
         speed = np.ascontiguousarray(speed_mps, dtype=np.float64).ravel()
         yaw_rate = np.ascontiguousarray(yaw_rate_rps, dtype=np.float64).ravel()
@@ -243,7 +247,8 @@ class MagneticParticleFilter:
         kernels.propagate(state[0], state[1], state[_HEADING], state[_GAMMA], state[_TRIG], speed,
                           yaw_rate, float(dt_s), key,
                           scale * sigma_v_mps, scale * sigma_yaw_rate_rps,
-                          self.settings.gamma_sigma_rad, self.with_gamma)
+                          self.settings.gamma_sigma_rad if gamma_sigma_rad is None
+                          else gamma_sigma_rad, self.with_gamma)
 
     def update(self, rel_xy: ArrayLike, readings_nt: ArrayLike, sigma_mag_nt: ArrayLike,
                time_s: float) -> None:

@@ -1,0 +1,94 @@
+"""gamma's random walk from the EKF: the growth of its rotation variance, step by step."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coopnav.config import resolve_config
+from coopnav.estimation.cooperative import CooperativeEstimator
+from coopnav.maps import synthetic_map
+from coopnav.metrics import shape_error_series, summarize
+from coopnav.simulation import run_trial
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path_factory, monkeypatch):
+    monkeypatch.setenv("COOPNAV_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
+
+
+@pytest.fixture(scope="module")
+def small_map():
+    return synthetic_map(seed=5, width_km=60.0, height_km=14.0, spacing_m=200.0, cache=False)
+
+
+def flown(config, seed, nav_map, monkeypatch):
+    """The trial, each particle-filter step's gamma sigma, and the tracked EKF's rotation
+    variance at each of its steps."""
+    sigmas, variances = [], []
+    crl, cml = CooperativeEstimator._crl, CooperativeEstimator._cml
+
+    def watch_crl(self, uavs, plan):
+        outputs = crl(self, uavs, plan)
+        if self.tracked in uavs and plan.packets:
+            variances.append(self._ekf[self.tracked].rotation_variance())
+        return outputs
+
+    def watch_cml(self, uav, step):
+        sigmas.append(step.gamma_sigma_rad)
+        cml(self, uav, step)
+
+    monkeypatch.setattr(CooperativeEstimator, "_crl", watch_crl)
+    monkeypatch.setattr(CooperativeEstimator, "_cml", watch_cml)
+    record = run_trial(config, seed, nav_map)
+    return record, np.array(sigmas), np.array(variances)
+
+
+def config(*extra: str):
+    return resolve_config(overrides=["scenario.n_uavs=3", "scenario.duration_s=120",
+                                     "filter.mode=tracked", "filter.particles=200",
+                                     "trajectory.start_margin_m=2000", *extra])
+
+
+def test_gamma_is_still_when_the_shape_is_exact(small_map, monkeypatch):
+    """No odometry noise and the poses known at the start (to the estimator's floor of
+    1 mm): the EKF's shape cannot rotate, and gamma does not walk."""
+    exact = config("sensors.sigma_v_mps=0", "sensors.sigma_yaw_rate_dps=0",
+                   "sensors.bias_fraction=0", "filter.ekf_noise=consistent",
+                   "trajectory.start_sigma_m=0", "filter.initial_sigma_heading_deg=0")
+    _, sigmas, variances = flown(exact, 1, small_map, monkeypatch)
+    assert sigmas.size > 500 and sigmas.max() < 1e-7 and variances.max() < 1e-11
+
+
+@pytest.mark.parametrize("noise", ["authors", "consistent"])
+def test_gamma_variance_is_the_growth_of_the_ekfs_rotation_variance(small_map, monkeypatch,
+                                                                     noise):
+    record, sigmas, variances = flown(config(f"filter.ekf_noise={noise}"), 1, small_map,
+                                      monkeypatch)
+    assert np.all(sigmas >= 0) and sigmas.max() > 1e-5
+    # Summed over the flight, the walk's variance is the EKF's rotation variance gained
+    # (the steps where ranges shrank it add nothing, so the sum is at least the gain).
+    gained = variances[-1] - variances[0]
+    assert gained > 0
+    assert gained <= np.sum(sigmas[1:] ** 2) < 1.5 * gained
+    assert summarize(record)["mean_position_error_m"] < 50.0
+
+
+def test_a_set_gamma_sigma_overrides_the_ekfs(small_map, monkeypatch):
+    _, sigmas, _ = flown(config("filter.gamma_sigma_deg=0.01"), 1, small_map, monkeypatch)
+    np.testing.assert_array_equal(sigmas, np.deg2rad(0.01))
+
+
+def test_a_shape_rotating_ten_degrees_is_tracked(small_map, monkeypatch):
+    """The authors' EKF noise, and partners whose speed noise is 100x the paper's: the EKF's
+    shape turns about 10 deg in 10 min. gamma's walk from the EKF follows it; the paper's
+    fixed 0.001 deg a step does not, and the partners' readings pull the estimate away."""
+    rotating = ["scenario.duration_s=600", "filter.particles=1000", "filter.ekf_noise=authors",
+                "sensors.per_uav={1={sigma_v_mps=30}, 2={sigma_v_mps=30}}"]
+    record, _, _ = flown(config(*rotating), 5, small_map, monkeypatch)
+    rotation, _ = shape_error_series(record)
+    assert np.degrees(np.nanmax(np.abs(rotation))) > 8.0
+    coupled = summarize(record)["mean_position_error_m"]
+    fixed = summarize(run_trial(config(*rotating, "filter.gamma_sigma_deg=0.001"), 5,
+                                small_map))["mean_position_error_m"]
+    assert coupled < 25.0 and coupled < 0.4 * fixed
