@@ -142,6 +142,28 @@ def test_messages_carry_the_senders_live_packets_oldest_first(payloads):
             assert entries.tobytes() == store.entries(k).tobytes()
 
 
+def test_a_message_to_a_partner_leaves_out_what_the_partner_has_filtered():
+    """Packets sent to a partner that has filtered them would add nothing to its store: a
+    message to it leaves them out (and the stores still hold all that reached them, as the
+    reference test checks), which saves radio bytes once the group is under way."""
+    network = CommsNetwork(paper_schedule(9), payloads=True)
+    rng = np.random.default_rng(6)
+    saved = 0
+    for _ in range(40):
+        network.step(random_entries(rng, network.partners()))
+        for uav in range(9):
+            _, everything = decode_message(network.message(uav))
+            for to in set(range(9)) - {uav}:
+                _, packets = decode_message(network.message(uav, to))
+                filtered = network.ready_through[to]
+                assert {k for k, _ in everything} - {k for k, _ in packets} <= set(
+                    range(filtered + 1))
+                assert all(network.store(to).is_complete(k) for k, _ in everything
+                           if k not in dict(packets) and network.store(to).holds(k).any())
+                saved += len(everything) - len(packets)
+    assert saved > 0
+
+
 def test_bad_arguments():
     with pytest.raises(CoopnavError, match=r"\[0, 1\)"):
         CommsNetwork(paper_schedule(4), loss=1.0, rng=np.random.default_rng(0))

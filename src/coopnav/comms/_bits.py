@@ -11,38 +11,62 @@ import numpy as np
 
 
 @numba.njit(cache=True)
+def exchange_pairs(held, steps, known, first, second, header, packet_header, entry):
+    """Each linked pair exchanges its stores (the links are disjoint): a UAV sends every live
+    packet it holds entries of but those its partner has filtered, as far as it knows
+    (``known``); the partner adds what it is sent. Returns per link the encoded bytes sent
+    both ways: per message a header, per packet sent a header and ``entry`` bytes an entry."""
+    window, _, words = held.shape
+    sizes = np.full(first.size, 2 * header, dtype=np.int64)
+    for link in range(first.size):
+        a = first[link]
+        b = second[link]
+        for slot in range(window):
+            step = steps[slot]
+            if step < 0:
+                continue
+            to_b = step > known[a, b]
+            to_a = step > known[b, a]
+            for sender, sent in ((a, to_b), (b, to_a)):
+                if sent:
+                    count = _count(held, slot, sender)
+                    if count:
+                        sizes[link] += packet_header + entry * count
+            for w in range(words):
+                from_a = held[slot, a, w] if to_b else np.uint64(0)
+                from_b = held[slot, b, w] if to_a else np.uint64(0)
+                held[slot, a, w] |= from_b
+                held[slot, b, w] |= from_a
+    return sizes
+
+
+@numba.njit(cache=True)
 def message_sizes(held, steps, header, packet_header, entry):
-    """Per UAV the encoded bytes of its message: a header, and for each live packet it holds
-    entries of, a packet header and ``entry`` bytes per entry."""
-    window, n, words = held.shape
+    """Per UAV the encoded bytes of a message of all its live packets (full exchange): a
+    header, and for each live packet it holds entries of, a packet header and ``entry``
+    bytes per entry."""
+    window, n, _ = held.shape
     out = np.full(n, header, dtype=np.int64)
     for slot in range(window):
         if steps[slot] < 0:
             continue
         for uav in range(n):
-            count = 0
-            for w in range(words):
-                word = held[slot, uav, w]
-                while word:
-                    word &= word - np.uint64(1)
-                    count += 1
+            count = _count(held, slot, uav)
             if count:
                 out[uav] += packet_header + entry * count
     return out
 
 
 @numba.njit(cache=True)
-def exchange_pairs(held, first, second):
-    """Each linked pair ends with the union of its two stores (the links are disjoint)."""
-    window, _, words = held.shape
-    for link in range(first.size):
-        a = first[link]
-        b = second[link]
-        for slot in range(window):
-            for w in range(words):
-                union = held[slot, a, w] | held[slot, b, w]
-                held[slot, a, w] = union
-                held[slot, b, w] = union
+def _count(held, slot, uav):
+    """How many entries of ``slot`` UAV ``uav`` holds."""
+    count = 0
+    for w in range(held.shape[2]):
+        word = held[slot, uav, w]
+        while word:
+            word &= word - np.uint64(1)
+            count += 1
+    return count
 
 
 @numba.njit(cache=True)

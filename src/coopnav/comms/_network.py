@@ -5,7 +5,9 @@ D_k of entries d_k^(j). At step k (see :mod:`coopnav.comms._propagation` for the
 
 1. every UAV puts its own entry d_k^(i) into its store;
 2. the partners of ``matching(k)`` whose link is up send each other everything they hold
-   (all at once for ``full_exchange``); both end with the union;
+   but the packets the partner has filtered, as far as the sender knows (so both end with
+   the union of what either may still need); for ``full_exchange`` every UAV sends all it
+   holds to all at once;
 3. a packet holding the entries of all the UAVs a UAV counts in the group is complete. A
    UAV's filters take the packets in step order, each once it is complete or timed out (as
    old as the silence timeout): ``ready_through`` is the newest step through which they may.
@@ -273,23 +275,26 @@ class CommsNetwork:
         return slot
 
     def _exchange_bits(self, links: NDArray[np.intp]) -> None:
-        sizes = _bits.message_sizes(self._held, self._steps, MESSAGE_HEADER_BYTES,
-                                    PACKET_HEADER_BYTES, ENTRY_BYTES)
         first, second = links[:, 0], links[:, 1]
-        self.last_exchange_bytes = sizes[first] + sizes[second]
         if self.schedule.full_exchange:
+            sizes = _bits.message_sizes(self._held, self._steps, MESSAGE_HEADER_BYTES,
+                                        PACKET_HEADER_BYTES, ENTRY_BYTES)
+            self.last_exchange_bytes = sizes[first] + sizes[second]
             self._held[:] = _flood(self._held, links, self.n)
             return
-        _bits.exchange_pairs(self._held, np.ascontiguousarray(first),
-                             np.ascontiguousarray(second))
+        self.last_exchange_bytes = _bits.exchange_pairs(
+            self._held, self._steps, self._known, np.ascontiguousarray(first),
+            np.ascontiguousarray(second), MESSAGE_HEADER_BYTES, PACKET_HEADER_BYTES,
+            ENTRY_BYTES)
 
     def _exchange_payloads(self, links: NDArray[np.intp]) -> None:
         """Send each UAV's store as bytes; receivers learn only what they decode."""
-        senders = np.unique(links)
-        messages = {int(uav): self.message(int(uav)) for uav in senders}
+        full = self.schedule.full_exchange
+        messages = {(sender, receiver): self.message(sender, None if full else receiver)
+                    for a, b in links.tolist() for sender, receiver in ((a, b), (b, a))}
         for a, b in links.tolist():
             for sender, receiver in ((a, b), (b, a)):
-                _, packets = decode_message(messages[sender])
+                _, packets = decode_message(messages[sender, receiver])
                 for step, received in packets:
                     slot = step % len(self._steps)
                     uavs = received["uav"].astype(np.intp)
@@ -297,17 +302,20 @@ class CommsNetwork:
                     np.bitwise_or.at(self._held[slot, receiver], self._own_word[uavs],
                                      self._own_bit[uavs])
         self.last_exchange_bytes = np.array(
-            [len(messages[a]) + len(messages[b]) for a, b in links.tolist()], dtype=np.int64)
+            [len(messages[a, b]) + len(messages[b, a]) for a, b in links.tolist()],
+            dtype=np.int64)
 
-    def message(self, uav: int) -> bytes:
-        """The encoded message UAV ``uav`` would send now: all its live packets, oldest
-        first (the newest complete one included, as in Yang et al., 2020, sec. IV)."""
-        return encode_message(uav, self._packets_of(uav))
+    def message(self, uav: int, to: int | None = None) -> bytes:
+        """The encoded message UAV ``uav`` would send now: its live packets, oldest first
+        (the newest complete one included, as in Yang et al., 2020, sec. IV); to UAV ``to``,
+        less the packets ``to`` has filtered as far as ``uav`` knows."""
+        after = -1 if to is None else int(self._known[uav, to])
+        return encode_message(uav, self._packets_of(uav, after))
 
-    def _packets_of(self, uav: int) -> list[Packet]:
+    def _packets_of(self, uav: int, after: int = -1) -> list[Packet]:
         order = np.argsort(self._steps)
         return [(int(self._steps[slot]), self._masked(slot, uav, self._held[slot, uav]))
-                for slot in order if self._steps[slot] >= 0 and self._held[slot, uav].any()]
+                for slot in order if self._steps[slot] > after and self._held[slot, uav].any()]
 
     def _masked(self, slot: int, uav: int, words: NDArray[np.uint64]) -> NDArray[np.void]:
         """The entries of ``slot`` that the bitmask ``words`` marks, as UAV ``uav``'s store
