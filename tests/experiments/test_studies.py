@@ -143,3 +143,25 @@ def test_metric_values_leave_out_failed_trials(tmp_path: Path) -> None:
     pq.write_table(table, tmp_path / "trials.parquet")
     assert metric_values(tmp_path, "mean_position_error_m").tolist() == [1.5]
     assert metric_values(tmp_path, "no_such_metric").size == 0
+
+
+def test_group_size_table_gives_the_tail_the_distance_errors_and_the_rotation(
+        tmp_path: Path) -> None:
+    labels = STUDIES["group-size"].case_labels()[:2]
+    result = run_study(STUDIES["group-size"], 3, tmp_path, 0, Backend(workers=1), cases=labels,
+                       duration_s=DURATION_S, particles=PARTICLES,
+                       overrides=["filter.mode=\"tracked\""])
+    rows = {int(row["n_uavs"]): row for row in _rows(tmp_path / "table.csv")}
+    assert sorted(rows) == [1, 3]
+    for n, label in zip((1, 3), labels, strict=True):
+        stats = result.summaries[label]["metrics"]
+        errors = stats["mean_position_error_m"]
+        assert float(rows[n]["p95_m"]) == errors["p95"]
+        assert float(rows[n]["worst_over_median"]) == pytest.approx(
+            errors["max"] / errors["median"], rel=1e-12)
+        assert errors["min"] <= errors["median"] <= errors["max"]
+    assert rows[1]["measured_m"] == rows[1]["paper_measured_m"] == ""
+    assert float(rows[3]["paper_measured_m"]) == 0.611
+    assert float(rows[3]["measured_m"]) == pytest.approx(
+        result.summaries[labels[1]]["metrics"]["distance_error_measured_m"]["mean"])
+    assert float(rows[3]["rotation_deg"]) > 0 and float(rows[3]["ranges_lost"]) == 0

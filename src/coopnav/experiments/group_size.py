@@ -14,6 +14,7 @@ from coopnav.experiments._spec import (
     size_summaries,
     write_tables,
 )
+from coopnav.experiments.distance_error import PAPER_MEASURED_M, PAPER_UNMEASURED_M
 
 #: Group sizes of the paper's group-size study.
 SIZES = (1, 3, 4, 7, 8, 15, 16)
@@ -28,10 +29,14 @@ PAPER_DR_STD_M = 552.9
 
 
 def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
-    """``table.md`` and ``table.csv``: per N the error's mean and std next to the paper's;
-    ``cdf_even`` and ``cdf_odd`` (PNG, SVG): the per-trial error's CDF for even and odd N."""
+    """``table.md`` and ``table.csv``: per N the error's mean and std next to the paper's, its
+    p95 and its worst trial against the median, the CRL distance errors next to the paper's
+    Table 3 and the shape's rotation; ``cdf_even`` and ``cdf_odd`` (PNG, SVG): the per-trial
+    error's CDF for even and odd N."""
     rows = []
     for n, summary in size_summaries(folders, SIZES):
+        median = metric_stat(summary, "mean_position_error_m", "median")
+        worst = metric_stat(summary, "mean_position_error_m", "max")
         rows.append({
             "n_uavs": n,
             "trials": summary["trials_done"],
@@ -39,15 +44,26 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             "paper_mean_m": PAPER_MEAN_M[n],
             "std_m": metric_stat(summary, "mean_position_error_m", "std"),
             "paper_std_m": PAPER_STD_M[n],
+            "p95_m": metric_stat(summary, "mean_position_error_m", "p95"),
+            "worst_over_median": None if not median or worst is None else worst / median,
+            "measured_m": metric_stat(summary, "distance_error_measured_m"),
+            "paper_measured_m": PAPER_MEASURED_M.get(n),
+            "unmeasured_m": metric_stat(summary, "distance_error_unmeasured_m"),
+            "paper_unmeasured_m": PAPER_UNMEASURED_M.get(n),
+            "rotation_deg": metric_stat(summary, "shape_rotation_error_deg"),
+            "ranges_lost": metric_stat(summary, "ranges_lost", "max"),
             "dr_mean_m": metric_stat(summary, "dr_mean_position_error_m"),
             "paper_dr_mean_m": PAPER_DR_MEAN_M,
             "dr_std_m": metric_stat(summary, "dr_mean_position_error_m", "std"),
             "paper_dr_std_m": PAPER_DR_STD_M,
         })
-    note = ("Error of the tracked UAV averaged over the flight, mean and std over trials; "
-            "dr_*: its dead reckoning in the same trials. paper_*: Yang et al., 2020, "
-            "Table 2 (docs/method.md section 6); the paper gives one dead-reckoning figure "
-            "for all N.")
+    note = ("Error of the tracked UAV averaged over the flight, mean, std and p95 over "
+            "trials; worst_over_median: the worst trial's over the median trial's. "
+            "measured_m, unmeasured_m: the CRL distance errors of pairs whose ranges the EKF "
+            "used and of the others; rotation_deg: the EKF shape's RMS rotation, mean over "
+            "trials; ranges_lost: the most in a trial. dr_*: dead reckoning in the same "
+            "trials. paper_*: Yang et al., 2020, Tables 2 and 3 (docs/method.md section 6); "
+            "the paper gives one dead-reckoning figure for all N.")
     written = write_tables(rows, out_dir, "Group size: position error (m)", note)
     for parity, stem in ((0, "cdf_even"), (1, "cdf_odd")):
         cases = {f"N = {n}": size_label(n) for n in SIZES if n % 2 == parity}

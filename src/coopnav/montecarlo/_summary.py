@@ -23,7 +23,7 @@ def metric_columns(table: pa.Table) -> list[str]:
 
 def summarize_table(table: pa.Table) -> dict[str, Any]:
     """Trials done and failed, and per metric: count, mean, std (ddof 1), median, p5, p25,
-    p75 and p95 over the trials that did not fail, leaving out missing values."""
+    p75, p95, min and max over the trials that did not fail, leaving out missing values."""
     errors = (table.column("error").to_pylist() if "error" in table.column_names
               else [None] * table.num_rows)
     ok = np.array([error is None for error in errors], dtype=bool)
@@ -39,11 +39,13 @@ def summarize_table(table: pa.Table) -> dict[str, Any]:
 def _statistics(values: np.ndarray) -> dict[str, float | int | None]:
     if values.size == 0:
         return {"count": 0, "mean": None, "std": None, "median": None,
-                **{f"p{q}": None for q in PERCENTILES}}
+                **{f"p{q}": None for q in PERCENTILES}, "min": None, "max": None}
     return {
         "count": int(values.size),
         "mean": float(values.mean()),
         "std": float(values.std(ddof=1)) if values.size > 1 else None,
         "median": float(np.median(values)),
         **{f"p{q}": float(np.percentile(values, q)) for q in PERCENTILES},
+        "min": float(values.min()),
+        "max": float(values.max()),
     }
