@@ -219,6 +219,12 @@ class FilterConfig(Section):
         None, ge=0, description="random-walk sigma of the group rotation gamma per radio "
         "step; none: from the growth of the EKF's rotation variance (docs/method.md section 4)"
     )
+    gamma_walk: Literal["ekf", "error"] = Field(
+        "error", description="with gamma_sigma_deg none: gamma's walk from the growth of the "
+        "rotation variance of the EKF's own covariance (ekf) or of a covariance analysis of "
+        "its actual error, the odometry's turn-on biases included (error; docs/method.md "
+        "section 4)"
+    )
     resampling: Literal["systematic", "stratified", "residual", "multinomial"] = "systematic"
     resample_threshold: float = Field(
         0.5, gt=0, le=1, description="resample when ESS < threshold * particles"

@@ -1,4 +1,5 @@
-"""gamma's random walk from the EKF: the growth of its rotation variance, step by step."""
+"""gamma's random walk from the EKF: the growth of the rotation variance, step by step, of its
+own covariance (``filter.gamma_walk = ekf``) or of its actual error's (``error``)."""
 
 from __future__ import annotations
 
@@ -60,10 +61,12 @@ def test_gamma_is_still_when_the_shape_is_exact(small_map, monkeypatch):
     assert sigmas.size > 500 and sigmas.max() < 1e-7 and variances.max() < 1e-11
 
 
+@pytest.mark.parametrize("walk", ["ekf", "error"])
 @pytest.mark.parametrize("noise", ["authors", "consistent"])
 def test_gamma_variance_is_the_growth_of_the_ekfs_rotation_variance(small_map, monkeypatch,
-                                                                     noise):
-    record, sigmas, variances = flown(config(f"filter.ekf_noise={noise}"), 1, small_map,
+                                                                     noise, walk):
+    record, sigmas, variances = flown(config(f"filter.ekf_noise={noise}",
+                                             f"filter.gamma_walk={walk}"), 1, small_map,
                                       monkeypatch)
     assert np.all(sigmas >= 0) and sigmas.max() > 1e-5
     # Summed over the flight, the walk's variance is the EKF's rotation variance gained
@@ -79,12 +82,22 @@ def test_a_set_gamma_sigma_overrides_the_ekfs(small_map, monkeypatch):
     np.testing.assert_array_equal(sigmas, np.deg2rad(0.01))
 
 
-def test_a_shape_rotating_ten_degrees_is_tracked(small_map, monkeypatch):
+def test_the_error_walk_is_wider_than_the_filters_own_with_biases(small_map, monkeypatch):
+    """The turn-on biases the EKF does not model turn its shape further than its own
+    covariance says: the error analysis's walk is the wider."""
+    _, own, _ = flown(config("filter.gamma_walk=ekf"), 2, small_map, monkeypatch)
+    _, error, _ = flown(config("filter.gamma_walk=error"), 2, small_map, monkeypatch)
+    assert np.sum(error**2) > 2 * np.sum(own**2)
+
+
+@pytest.mark.parametrize("walk", ["ekf", "error"])
+def test_a_shape_rotating_ten_degrees_is_tracked(small_map, monkeypatch, walk):
     """The authors' EKF noise, and partners whose speed noise is 100x the paper's: the EKF's
     shape turns about 10 deg in 10 min. gamma's walk from the EKF follows it; the paper's
     fixed 0.001 deg a step does not, and the partners' readings pull the estimate away."""
     rotating = ["scenario.duration_s=600", "filter.particles=1000", "filter.ekf_noise=authors",
-                "sensors.per_uav={1={sigma_v_mps=30}, 2={sigma_v_mps=30}}"]
+                "sensors.per_uav={1={sigma_v_mps=30}, 2={sigma_v_mps=30}}",
+                f"filter.gamma_walk={walk}"]
     record, _, _ = flown(config(*rotating), 5, small_map, monkeypatch)
     rotation, _ = shape_error_series(record)
     assert np.degrees(np.nanmax(np.abs(rotation))) > 8.0

@@ -111,6 +111,11 @@ class CooperativeEstimator:
                             initial_sigma_xy_m=start_sigma,
                             initial_sigma_heading_rad=heading_sigma,
                             gate_probability=config.filter.range_gate_probability)
+        if config.filter.gamma_walk == "error" and config.filter.gamma_sigma_deg is None:
+            fraction = np.array([config.sensors.for_uav(i).bias_fraction for i in range(n)])
+            shared.track_error(sensors.sigma_v_mps, sensors.sigma_yaw_rate_rps,
+                               fraction * sensors.sigma_v_mps,
+                               fraction * sensors.sigma_yaw_rate_rps)
         self._ekf = dict.fromkeys(self.filtering, shared)
         generators = rng.spawn(len(self.filtering))
         settings = ParticleFilterSettings.from_config(config.filter)
@@ -266,8 +271,9 @@ class CooperativeEstimator:
                 used = pairs[np.isin(pairs, ekf.members).all(axis=1)]
                 np.add.at(self._ranges_used, (used[:, 0], used[:, 1]), 1)
             rotation_before = ekf.rotation_variance()
+            true_sigma = self._sensors.sigma_range_m[pairs].max(axis=1, initial=0.0)
             ekf.predict_and_update(group_speed, group_yaw_rate, self._radio_dt,
-                                   self._state_noise, pairs, ranges, sigma)
+                                   self._state_noise, pairs, ranges, sigma, true_sigma)
             gamma_sigma = self._gamma_sigma
             if gamma_sigma is None:
                 gamma_sigma = float(np.sqrt(max(ekf.rotation_variance() - rotation_before, 0.0)))

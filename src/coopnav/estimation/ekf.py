@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import chdtri
 
-from coopnav.estimation import _ekf_kernels
+from coopnav.estimation import _ekf_kernels, _error_covariance
 from coopnav.vehicles import wrap_angle
 
 #: Initial position uncertainty per axis: every pose is known to about 1 m at GNSS loss
@@ -159,6 +159,8 @@ class RangingEKF:
         self.group_size = n
         self.members = np.arange(n)
         self._index = np.arange(n)
+        self.error_covariance: NDArray[np.float64] | None = None
+        self._white_variance = np.zeros((n, 2))
 
     @property
     def n_uavs(self) -> int:
@@ -181,6 +183,12 @@ class RangingEKF:
         self.x = self.x[keep]
         self.P = self.P[np.ix_(keep, keep)]
         self._odometry_variance = self._odometry_variance[self.members != uav]
+        if self.error_covariance is not None:
+            biases = np.ones(2 * self.members.size, dtype=bool)
+            biases[2 * at: 2 * at + 2] = False
+            rows = np.concatenate([keep, biases])
+            self.error_covariance = self.error_covariance[np.ix_(rows, rows)]
+            self._white_variance = self._white_variance[self.members != uav]
         self.members = self.members[self.members != uav]
         self._index = np.full(self.group_size, -1)
         self._index[self.members] = np.arange(self.members.size)
@@ -241,17 +249,41 @@ class RangingEKF:
         self._count(*_ekf_kernels.update_group_ranges(
             self.x, self.P, self._index, *ranges, MIN_PREDICTED_RANGE_M, self._gate_threshold))
 
+    def track_error(self, sigma_v_mps: ArrayLike, sigma_yaw_rate_rps: ArrayLike,
+                    bias_sigma_v_mps: ArrayLike, bias_sigma_yaw_rate_rps: ArrayLike) -> None:
+        """From now on, propagate :attr:`error_covariance` too: the covariance of this
+        filter's actual error and of the odometry's turn-on biases, given the odometry's true
+        white-noise and bias sigmas ``(N,)`` (or scalars), whatever the filter's own model
+        (:mod:`coopnav.estimation._error_covariance`). :meth:`predict_and_update` then also
+        takes the ranges' true sigmas."""
+        n = self.group_size
+
+        def variance(*values: ArrayLike) -> NDArray[np.float64]:
+            return np.column_stack([np.broadcast_to(np.asarray(v, dtype=np.float64), (n,))
+                                    for v in values])[self.members] ** 2
+
+        self._white_variance = variance(sigma_v_mps, sigma_yaw_rate_rps)
+        self.error_covariance = _error_covariance.initial(
+            self.P, variance(bias_sigma_v_mps, bias_sigma_yaw_rate_rps))
+
     def predict_and_update(self, speed_mps: ArrayLike, yaw_rate_rps: ArrayLike, dt_s: float,
                            state_noise: NDArray[np.float64] | None, pairs: ArrayLike,
-                           ranges_m: ArrayLike, sigma_range_m: ArrayLike) -> None:
+                           ranges_m: ArrayLike, sigma_range_m: ArrayLike,
+                           true_sigma_range_m: ArrayLike | None = None) -> None:
         """:meth:`predict`, then :meth:`update_ranges`, in one compiled call (a filter step
-        of the cooperative estimator), with the same arguments and numbers.
+        of the cooperative estimator), with the same arguments and numbers. With
+        :meth:`track_error`, the two steps are taken apart so that the error's covariance
+        can follow, the ranges' true sigmas ``true_sigma_range_m`` (default: the filter's).
 
         Raises
         ------
         ValueError
             An array of the wrong shape.
         """
+        if self.error_covariance is not None:
+            self._step_tracking_error(speed_mps, yaw_rate_rps, dt_s, state_noise, pairs,
+                                      ranges_m, sigma_range_m, true_sigma_range_m)
+            return
         odometry = self._odometry(speed_mps, yaw_rate_rps)
         ranges = _ranges(pairs, ranges_m, sigma_range_m)
         self._own_arrays()
@@ -259,6 +291,51 @@ class RangingEKF:
             self.x, self.P, *odometry, float(dt_s), self._odometry_variance,
             _state_noise(state_noise), self.members, self._index, *ranges,
             MIN_PREDICTED_RANGE_M, self._gate_threshold))
+
+    def _step_tracking_error(self, speed_mps: ArrayLike, yaw_rate_rps: ArrayLike, dt_s: float,
+                             state_noise: NDArray[np.float64] | None, pairs: ArrayLike,
+                             ranges_m: ArrayLike, sigma_range_m: ArrayLike,
+                             true_sigma_range_m: ArrayLike | None) -> None:
+        """:meth:`predict_and_update` with the error's covariance following: through the
+        prediction's Jacobians, then through the update's gain, which is the kernel's
+        (the same pairs kept, skipped and gated)."""
+        assert self.error_covariance is not None
+        speed, yaw_rate = self._odometry(speed_mps, yaw_rate_rps)
+        F_blocks, G_blocks = motion_jacobians(self.x.reshape(-1, 3), speed[self.members],
+                                              yaw_rate[self.members], float(dt_s))
+        self.error_covariance = _error_covariance.predict(
+            self.error_covariance, F_blocks, G_blocks, self._white_variance)
+        self.predict(speed, yaw_rate, dt_s, state_noise)
+        pairs_, z, sigma = _ranges(pairs, ranges_m, sigma_range_m)
+        true_sigma = sigma if true_sigma_range_m is None else _group_values(
+            true_sigma_range_m, z.size)
+        used = self._gated(pairs_, z, sigma)
+        if used.any():
+            rows = self._index[pairs_[used]]
+            H = range_jacobian(self.x, rows)
+            innovation_covariance = H @ self.P @ H.T + np.diag(sigma[used] ** 2)
+            gain = self.P @ H.T @ np.linalg.inv(innovation_covariance)
+            self.error_covariance = _error_covariance.update(
+                self.error_covariance, gain, H, true_sigma[used] ** 2)
+        self.update_ranges(pairs_, z, sigma)
+
+    def _gated(self, pairs: NDArray[np.int64], z: NDArray[np.float64],
+               sigma: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """The ranges the kernel's update uses: both UAVs members, a predicted distance of
+        at least ``MIN_PREDICTED_RANGE_M``, inside the gate (each against the prior)."""
+        rows = self._index[pairs]
+        used = (rows >= 0).all(axis=1)
+        positions = self.x.reshape(-1, 3)[:, :2]
+        delta = positions[rows[:, 0]] - positions[rows[:, 1]]
+        distance = np.hypot(delta[:, 0], delta[:, 1])
+        used &= distance >= MIN_PREDICTED_RANGE_M
+        if not used.any() or not np.isfinite(self._gate_threshold):
+            return used
+        H = range_jacobian(self.x, rows[used])
+        variance = np.einsum("ij,jk,ik->i", H, self.P, H) + sigma[used] ** 2
+        inside = (z[used] - distance[used]) ** 2 <= self._gate_threshold * variance
+        used[np.flatnonzero(used)[~inside]] = False
+        return used
 
     def _odometry(self, speed_mps: ArrayLike, yaw_rate_rps: ArrayLike
                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -297,7 +374,8 @@ class RangingEKF:
         ``q_j = p_j - c`` and ``x`` the 2-D cross product (a common shift of the group adds
         nothing, as ``sum_j q_j = 0``). So ``theta = w^T dx`` with ``w`` = ``(-q_y, q_x) / S``
         at UAV j's position columns, ``S = sum_j |q_j|^2``, and its variance is
-        ``w^T P w``. Zero for a group of one, or of UAVs all at one point.
+        ``w^T P w``; with :meth:`track_error`, ``P`` is the error covariance (biases and true
+        noise included). Zero for a group of one, or of UAVs all at one point.
         """
         positions = self.x.reshape(-1, 3)[:, :2]
         q = positions - positions.mean(axis=0)
@@ -307,7 +385,8 @@ class RangingEKF:
         blocks = np.zeros((self.n_uavs, 3))
         blocks[:, 0], blocks[:, 1] = -q[:, 1] / spread, q[:, 0] / spread
         w = blocks.ravel()
-        return max(float(w @ self.P @ w), 0.0)
+        covariance = self.P if self.error_covariance is None else self.error_covariance
+        return max(float(w @ covariance[:w.size, :w.size] @ w), 0.0)
 
     def relative_covariance(self, i: int, j: int) -> NDArray[np.float64]:
         """``(2, 2)`` covariance of ``p_i - p_j``, m^2: ``P_ii + P_jj - P_ij - P_ji`` (xy parts)."""
