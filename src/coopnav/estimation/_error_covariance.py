@@ -37,13 +37,14 @@ def predict(covariance: NDArray[np.float64], F_blocks: NDArray[np.float64],
     motion Jacobians, ``white_variance`` ``(N, 2)`` the odometry's true white variances.
 
     ``Phi S Phi^T + Q`` with ``Phi = [[F, G], [0, I]]`` block by block (``F`` and ``G`` are
-    block diagonal), so a step costs ``O(N^2)``, not the ``O(N^3)`` of dense products."""
+    block diagonal), so a step costs ``O(N^2)``, not the ``O(N^3)`` of dense products
+    (``S`` symmetric: ``Phi S Phi^T = Phi (Phi S)^T``)."""
     moved = _transition(_transition(covariance, F_blocks, G_blocks).T, F_blocks, G_blocks)
     n = F_blocks.shape[0]
     noise = (G_blocks * white_variance[:, None, :]) @ G_blocks.transpose(0, 2, 1)
     for a in range(n):
         moved[3 * a:3 * a + 3, 3 * a:3 * a + 3] += noise[a]
-    return moved
+    return _symmetric(moved)
 
 
 def _transition(covariance: NDArray[np.float64], F_blocks: NDArray[np.float64],
@@ -72,4 +73,10 @@ def update(covariance: NDArray[np.float64], gain: NDArray[np.float64],
     hs = H @ covariance[:m]
     correction = spread @ hs
     inner = hs[:, :m] @ H.T + np.diag(range_variance)
-    return np.asarray(covariance - correction - correction.T + spread @ inner @ spread.T)
+    return _symmetric(covariance - correction - correction.T + spread @ inner @ spread.T)
+
+
+def _symmetric(covariance: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(S + S^T) / 2``: rounding leaves a covariance a little asymmetric, and the
+    products above, which take it for symmetric, would let that grow."""
+    return np.asarray(0.5 * (covariance + covariance.T))
