@@ -21,23 +21,26 @@ import numpy as np
 from coopnav.bench._flights import TRIAL_UAVS, warmed_trial
 from coopnav.bench._scene import SEED
 from coopnav.bench._settings import BenchSettings, Log
-from coopnav.estimation import _ekf_kernels, kernels, particle
+from coopnav.estimation import kernels, particle
 from coopnav.estimation._parallel import chosen_layout
+from coopnav.estimation.ekf import RangingEKF
 from coopnav.simulation import run_trial
 
-#: The compiled calls timed, by part: the module attribute each is called through.
-TIMED: dict[str, tuple[tuple[ModuleType, str], ...]] = {
+#: The calls timed, by part: the module (or class) attribute each is called through. The EKF's
+#: is its whole step (the compiled predict and update, and the covariance analysis of its
+#: error that gamma's walk follows, docs/method.md section 4).
+TIMED: dict[str, tuple[tuple[ModuleType | type, str], ...]] = {
     "propagate": ((kernels, "propagate"),),
     "weigh": ((kernels, "log_likelihood"), (kernels, "log_likelihood_student_t")),
     "normalize": ((particle, "normalize_in_place"),),
-    "ekf": ((_ekf_kernels, "predict_and_update"),),
+    "ekf": ((RangingEKF, "predict_and_update"),),
 }
 #: Seconds in the hour the figures are scaled to.
 HOUR_S = 3600.0
 
 
 @contextmanager
-def timed_calls(places: dict[str, tuple[tuple[ModuleType, str], ...]]
+def timed_calls(places: dict[str, tuple[tuple[ModuleType | type, str], ...]]
                 ) -> Iterator[dict[str, list[float]]]:
     """Time every call made through the module attributes of ``places`` while in the block.
 
