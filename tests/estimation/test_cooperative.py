@@ -6,19 +6,8 @@ import numpy as np
 import pytest
 
 from coopnav.config import resolve_config
-from coopnav.maps import synthetic_map
 from coopnav.metrics import filter_time_errors_m, position_errors_m, summarize
 from coopnav.simulation import run_trial
-
-
-@pytest.fixture(autouse=True)
-def private_cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("COOPNAV_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
-
-
-@pytest.fixture(scope="module")
-def small_map():
-    return synthetic_map(seed=5, width_km=40.0, height_km=14.0, spacing_m=200.0, cache=False)
 
 
 def cooperative(n: int, mode: str, duration_s: float = 240.0, *extra: str):

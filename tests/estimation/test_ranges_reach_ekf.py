@@ -11,25 +11,13 @@ from __future__ import annotations
 
 import hypothesis.strategies as st
 import numpy as np
-import pytest
 from hypothesis import given, settings
 
 from coopnav.config import resolve_config
-from coopnav.maps import synthetic_map
 from coopnav.metrics import range_counts, summarize
 from coopnav.simulation import run_trial
 
 DURATION_S = 40.0
-
-
-@pytest.fixture(autouse=True)
-def private_cache(tmp_path_factory, monkeypatch):
-    monkeypatch.setenv("COOPNAV_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
-
-
-@pytest.fixture(scope="module")
-def small_map():
-    return synthetic_map(seed=5, width_km=40.0, height_km=14.0, spacing_m=200.0, cache=False)
 
 
 def taken_by_pair(record, last_step: int) -> np.ndarray:
