@@ -270,8 +270,9 @@ class CooperativeEstimator:
             if self.tracked in uavs:
                 used = pairs[np.isin(pairs, ekf.members).all(axis=1)]
                 np.add.at(self._ranges_used, (used[:, 0], used[:, 1]), 1)
-            rotation_before = ekf.rotation_variance()
-            true_sigma = self._sensors.sigma_range_m[pairs].max(axis=1, initial=0.0)
+            rotation_before = ekf.rotation_variance() if self._gamma_sigma is None else 0.0
+            true_sigma = (None if ekf.error_covariance is None
+                          else self._sensors.sigma_range_m[pairs].max(axis=1, initial=0.0))
             ekf.predict_and_update(group_speed, group_yaw_rate, self._radio_dt,
                                    self._state_noise, pairs, ranges, sigma, true_sigma)
             gamma_sigma = self._gamma_sigma
