@@ -1,0 +1,28 @@
+"""A refactor keeps the numbers: short trials equal their saved results to 1e-9
+(tests/estimation/regression_cases.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from regression_cases import ARRAYS, CASES, SAVED, fly, regression_map
+
+
+@pytest.fixture(scope="module")
+def saved():
+    with np.load(SAVED) as data:
+        return dict(data)
+
+
+@pytest.fixture(scope="module")
+def navigation_map():
+    return regression_map()
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_a_short_trial_equals_its_saved_results(name, saved, navigation_map):
+    record = fly(name, navigation_map)
+    for key in ARRAYS:
+        np.testing.assert_allclose(getattr(record, key), saved[f"{name}/{key}"], rtol=0,
+                                   atol=1e-9, equal_nan=True, err_msg=f"{name}: {key}")
