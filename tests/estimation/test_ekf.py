@@ -11,13 +11,13 @@ from scipy.stats import chi2
 
 from coopnav.comms import paper_matchings
 from coopnav.config import SensorsConfig, TrajectoryConfig
+from coopnav.estimation import motion
 from coopnav.estimation.dead_reckoning import motion_model
 from coopnav.estimation.ekf import (
     INITIAL_SIGMA_HEADING_RAD,
     INITIAL_SIGMA_XY_M,
     RangingEKF,
     authors_state_noise,
-    motion_jacobians,
     range_jacobian,
 )
 
@@ -149,27 +149,6 @@ def shape_error_rms_m(estimate: NDArray[np.float64], truth: NDArray[np.float64]
 # --- Jacobians and covariance algebra --------------------------------------------------------
 
 
-def test_motion_jacobians_match_central_differences():
-    rng = np.random.default_rng(1)
-    n = 5
-    # Small positions: the Jacobians do not depend on them, and large ones cost the differences
-    # their precision.
-    poses = np.column_stack([rng.uniform(-100, 100, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
-    speed, yaw_rate, dt = rng.uniform(40, 60, n), rng.uniform(-0.3, 0.3, n), 0.2
-    F, G = motion_jacobians(poses, speed, yaw_rate, dt)
-    for i in range(n):
-        def f_pose(p, i=i):
-            return motion_model(p[None], speed[i:i + 1], yaw_rate[i:i + 1], dt)
-
-        def f_control(u, i=i):
-            return motion_model(poses[i:i + 1], u[:1], u[1:], dt)
-
-        np.testing.assert_allclose(F[i], central_difference(f_pose, poses[i], 1e-5),
-                                   rtol=1e-7, atol=1e-8)
-        np.testing.assert_allclose(G[i], central_difference(
-            f_control, np.array([speed[i], yaw_rate[i]]), 1e-5), rtol=1e-7, atol=1e-10)
-
-
 def test_range_jacobian_matches_central_differences():
     rng = np.random.default_rng(2)
     n = 6
@@ -201,7 +180,7 @@ def test_predict_is_the_textbook_dense_prediction():
     P0, x0 = ekf.P.copy(), ekf.poses.copy()
     speed, yaw_rate = rng.uniform(40, 60, n), rng.uniform(-0.1, 0.1, n)
     ekf.predict(speed, yaw_rate, DT_S)
-    F_blocks, G_blocks = motion_jacobians(x0, speed, yaw_rate, DT_S)
+    F_blocks, G_blocks = motion.jacobians(x0[:, 2], speed, yaw_rate, DT_S)
     F, G = dense(F_blocks), dense(G_blocks)
     u_variance = np.diag(np.column_stack([sigma_v, sigma_w]).ravel() ** 2)
     np.testing.assert_allclose(ekf.P, F @ P0 @ F.T + G @ u_variance @ G.T, rtol=1e-12, atol=1e-12)

@@ -13,12 +13,14 @@ import math
 import numba
 import numpy as np
 
+from coopnav.estimation import motion
 from coopnav.vehicles._controller import wrap_one
 
 
 @numba.njit(cache=True)
 def predict(x, P, speed, yaw_rate, dt, odometry_variance, state_noise):
-    """One prediction in place: ``x = f(x, u)`` (eq. 6), ``P = F P F^T + Q``, symmetrized.
+    """One prediction in place: ``x = f(x, u)`` (eq. 6, :mod:`coopnav.estimation.motion`),
+    ``P = F P F^T + Q``, symmetrized.
 
     Parameters
     ----------
@@ -35,30 +37,28 @@ def predict(x, P, speed, yaw_rate, dt, odometry_variance, state_noise):
     """
     n = speed.size
     m = 3 * n
-    # F_a = I with F_a[0, 2] = -dt v sin(th'), F_a[1, 2] = dt v cos(th'), th' = th + dt w.
+    # F_a = I but for its heading column (F_a[0, 2], F_a[1, 2]); G_a (3, 2) maps (v, w).
     f0 = np.empty(n)
     f1 = np.empty(n)
     q = np.empty((n, 3, 3))
+    F = np.empty((3, 3))
+    G = np.empty((3, 2))
     for a in range(n):
-        heading = x[3 * a + 2] + dt * yaw_rate[a]
+        heading = motion.turned(x[3 * a + 2], yaw_rate[a], dt)
         c = math.cos(heading)
         s = math.sin(heading)
-        step_x = dt * speed[a] * c
-        step_y = dt * speed[a] * s
-        f0[a] = -step_y
-        f1[a] = step_x
-        x[3 * a] += step_x
-        x[3 * a + 1] += step_y
+        motion.jacobian_blocks(speed[a], dt, c, s, F, G)
+        f0[a] = F[0, 2]
+        f1[a] = F[1, 2]
+        x[3 * a], x[3 * a + 1] = motion.moved(x[3 * a], x[3 * a + 1], speed[a], dt, c, s)
         x[3 * a + 2] = wrap_one(heading)
         if state_noise.shape[0]:
             q[a] = state_noise[a]
         else:
-            # G_a = [[dt c, -dt step_y], [dt s, dt step_x], [0, dt]].
-            g = np.array([[dt * c, -dt * step_y], [dt * s, dt * step_x], [0.0, dt]])
             for r in range(3):
                 for t in range(3):
-                    q[a, r, t] = (g[r, 0] * odometry_variance[a, 0] * g[t, 0]
-                                  + g[r, 1] * odometry_variance[a, 1] * g[t, 1])
+                    q[a, r, t] = (G[r, 0] * odometry_variance[a, 0] * G[t, 0]
+                                  + G[r, 1] * odometry_variance[a, 1] * G[t, 1])
     for a in range(n):
         for col in range(m):
             heading_row = P[3 * a + 2, col]

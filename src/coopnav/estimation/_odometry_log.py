@@ -8,11 +8,11 @@ filters fall further behind than it holds.
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from coopnav.estimation import motion
 
 _INITIAL_STEPS = 16
 
@@ -46,8 +46,9 @@ class OdometryLog:
     def reckon(self, poses: NDArray[np.float64], after_step: NDArray[np.int64],
                dt_s: float) -> NDArray[np.float64]:
         """``(N, 3)`` poses carried by each UAV's own odometry (the paper's motion model,
-        eq. 6) from the end of radio step ``after_step[i]`` to the newest kept; a UAV with
-        ``after_step`` below the oldest kept step starts from the oldest."""
+        eq. 6: :func:`coopnav.estimation.motion.step`) from the end of radio step
+        ``after_step[i]`` to the newest kept; a UAV with ``after_step`` below the oldest kept
+        step starts from the oldest."""
         out = np.array(poses, dtype=np.float64)
         if self.newest >= 0:
             _reckon(self._ring, self.oldest, self.newest, np.asarray(after_step, np.int64),
@@ -76,10 +77,8 @@ def _reckon(ring, oldest, newest, after_step, dt, poses):
         for step in range(max(oldest, after_step[uav] + 1), newest + 1):
             slot = step % ring.shape[0]
             for k in range(n_samples):
-                heading = heading + dt * ring[slot, 1, k, uav]
-                travel = dt * ring[slot, 0, k, uav]
-                x = x + travel * math.cos(heading)
-                y = y + travel * math.sin(heading)
+                x, y, heading = motion.step(x, y, heading, ring[slot, 0, k, uav],
+                                            ring[slot, 1, k, uav], dt)
         poses[uav, 0] = x
         poses[uav, 1] = y
         poses[uav, 2] = heading

@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from coopnav.estimation import motion
 from coopnav.estimation.base import Exchange
 from coopnav.vehicles import per_uav
 
 
 def motion_model(pose: NDArray[np.float64], speed_mps: NDArray[np.float64],
                  yaw_rate_rps: NDArray[np.float64], dt_s: float) -> NDArray[np.float64]:
-    """One step of the paper's model (Yang et al., 2020, eq. 6), ``pose`` ``(N, 3)``::
+    """One step of the paper's model (Yang et al., 2020, eq. 6;
+    :mod:`coopnav.estimation.motion`), ``pose`` ``(N, 3)``::
 
         x_k  = x_{k-1}  + Ts v_k cos(th_{k-1} + Ts w_k)
         y_k  = y_{k-1}  + Ts v_k sin(th_{k-1} + Ts w_k)
@@ -29,12 +29,11 @@ def motion_model(pose: NDArray[np.float64], speed_mps: NDArray[np.float64],
 
 @numba.njit(cache=True)
 def _motion_model(pose, speed, yaw_rate, dt, out):
+    """:func:`motion_model` into ``out``, UAV by UAV (:func:`coopnav.estimation.motion.step`)."""
     for i in range(pose.shape[0]):
-        heading = pose[i, 2] + dt * yaw_rate[i % yaw_rate.size]
-        step = dt * speed[i % speed.size]
-        out[i, 0] = pose[i, 0] + step * math.cos(heading)
-        out[i, 1] = pose[i, 1] + step * math.sin(heading)
-        out[i, 2] = heading
+        out[i, 0], out[i, 1], out[i, 2] = motion.step(
+            pose[i, 0], pose[i, 1], pose[i, 2], speed[i % speed.size],
+            yaw_rate[i % yaw_rate.size], dt)
 
 
 class DeadReckoning:

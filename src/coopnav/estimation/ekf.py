@@ -1,11 +1,11 @@
 """Cooperative ranging localization (CRL): one EKF over every UAV's pose (paper section III.B).
 
 The state stacks the poses, ``x = [x1 y1 th1 ... xN yN thN]`` (m, m, rad), with covariance
-``P`` (3N, 3N). Prediction is the paper's motion model (eq. 6; :func:`motion_model`) with
-the odometry noise mapped through its Jacobian; the update uses the ranges of one radio step's
-matching, ``h_ij = ||p_i - p_j||`` (eq. 7). Ranges carry no absolute information: they fix the
-group's shape, not where the group is nor how it is turned (the rotation gamma is left to
-CML, section III.C).
+``P`` (3N, 3N). Prediction is the paper's motion model (eq. 6;
+:mod:`coopnav.estimation.motion`) with the odometry noise mapped through its Jacobian; the
+update uses the ranges of one radio step's matching, ``h_ij = ||p_i - p_j||`` (eq. 7). Ranges
+carry no absolute information: they fix the group's shape, not where the group is nor how it
+is turned (the rotation gamma is left to CML, section III.C).
 
 A UAV taken for lost is dropped from the filter (:meth:`RangingEKF.drop`): its rows and
 columns leave the state, which marginalizes it out exactly, and the group shrinks. The state
@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import chdtri
 
-from coopnav.estimation import _ekf_kernels, _error_covariance
+from coopnav.estimation import _ekf_kernels, _error_covariance, motion
 from coopnav.vehicles import wrap_angle
 
 #: Initial position uncertainty per axis: every pose is known to about 1 m at GNSS loss
@@ -39,44 +39,6 @@ MIN_PREDICTED_RANGE_M = 1e-3
 AUTHORS_YAW_INFLATION_BELOW_RPS = np.deg2rad(0.5)
 #: ``state_noise`` for the kernel when Q comes from the odometry variances.
 _NO_STATE_NOISE = np.zeros((0, 3, 3))
-
-
-def motion_jacobians(poses: NDArray[np.float64], speed_mps: NDArray[np.float64],
-                     yaw_rate_rps: NDArray[np.float64], dt_s: float
-                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Jacobians of the paper's motion model (eq. 6) for each UAV.
-
-    Parameters
-    ----------
-    poses
-        ``(N, 3)`` poses before the step: x m, y m, heading rad.
-    speed_mps, yaw_rate_rps
-        ``(N,)`` measured speed (m/s) and yaw rate (rad/s) of the step.
-    dt_s
-        Step length, s.
-
-    Returns
-    -------
-    F_blocks
-        ``(N, 3, 3)`` ``df/dpose`` per UAV: the diagonal blocks of the block-diagonal ``F``.
-    G_blocks
-        ``(N, 3, 2)`` ``df/d(v, w)`` per UAV: the diagonal blocks of ``G``.
-    """
-    speed = np.asarray(speed_mps, dtype=np.float64)
-    heading = poses[:, 2] + dt_s * np.asarray(yaw_rate_rps, dtype=np.float64)
-    # The step's displacement, dt v (cos, sin)(th + dt w); both Jacobians are made of it.
-    dx, dy = dt_s * speed * np.cos(heading), dt_s * speed * np.sin(heading)
-    n = poses.shape[0]
-    F_blocks = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-    F_blocks[:, 0, 2] = -dy
-    F_blocks[:, 1, 2] = dx
-    G_blocks = np.zeros((n, 3, 2))
-    G_blocks[:, 0, 0] = dt_s * np.cos(heading)
-    G_blocks[:, 1, 0] = dt_s * np.sin(heading)
-    G_blocks[:, 0, 1] = -dt_s * dy
-    G_blocks[:, 1, 1] = dt_s * dx
-    G_blocks[:, 2, 1] = dt_s
-    return F_blocks, G_blocks
 
 
 def range_jacobian(x: NDArray[np.float64], pairs: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -301,7 +263,7 @@ class RangingEKF:
         (the same pairs kept, skipped and gated)."""
         assert self.error_covariance is not None
         speed, yaw_rate = self._odometry(speed_mps, yaw_rate_rps)
-        F_blocks, G_blocks = motion_jacobians(self.x.reshape(-1, 3), speed[self.members],
+        F_blocks, G_blocks = motion.jacobians(self.x[2::3], speed[self.members],
                                               yaw_rate[self.members], float(dt_s))
         self.error_covariance = _error_covariance.predict(
             self.error_covariance, F_blocks, G_blocks, self._white_variance)
