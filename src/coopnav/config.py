@@ -195,6 +195,22 @@ class MapConfig(Section):
     truth: TruthMapConfig = Field(default_factory=TruthMapConfig)
 
 
+def filter_choices(key: str) -> tuple[str, ...]:
+    """The names ``filter.<key>`` accepts (``resampling``, ``likelihood``, ``backend``): the
+    keys of the estimators' registries, the one place each choice is listed."""
+    # Imported here: the estimators import the config.
+    from coopnav.estimation.backends import BACKENDS
+    from coopnav.estimation.likelihoods import LIKELIHOODS
+    from coopnav.estimation.resampling import RESAMPLERS
+
+    registries = {"resampling": RESAMPLERS, "likelihood": LIKELIHOODS, "backend": BACKENDS}
+    return tuple(registries[key])
+
+
+def _list_choices(schema: dict[str, Any], key: str) -> None:
+    schema["enum"] = list(filter_choices(key))
+
+
 class FilterConfig(Section):
     """Settings of the cooperative filters (CRL EKF and CML particle filter; docs/method.md
     section 4).
@@ -225,7 +241,10 @@ class FilterConfig(Section):
         "its actual error, the odometry's turn-on biases included (error; docs/method.md "
         "section 4)"
     )
-    resampling: Literal["systematic", "stratified", "residual", "multinomial"] = "systematic"
+    resampling: str = Field(
+        "systematic", description="resampling scheme (coopnav.estimation.resampling)",
+        json_schema_extra=lambda schema: _list_choices(schema, "resampling"),
+    )
     resample_threshold: float = Field(
         0.5, gt=0, le=1, description="resample when ESS < threshold * particles"
     )
@@ -245,13 +264,28 @@ class FilterConfig(Section):
         None, gt=0, lt=1, description="EKF innovation gate: a range beyond this chi-square "
         "(1 dof) quantile is rejected; none: every range is used (the paper)"
     )
-    likelihood: Literal["gaussian", "student-t"] = Field(
+    likelihood: str = Field(
         "gaussian", description="magnetic likelihood of the particle filter: gaussian (the "
-        "paper) or the heavy-tailed student-t (robust to outliers and map error)"
+        "paper) or the heavy-tailed student-t (robust to outliers and map error); "
+        "coopnav.estimation.likelihoods",
+        json_schema_extra=lambda schema: _list_choices(schema, "likelihood"),
     )
     likelihood_dof: float = Field(
         4.0, gt=0, description="with likelihood = student-t: its degrees of freedom"
     )
+    backend: str = Field(
+        "numba", description="where the particle filter's loops run: numba (compiled) or "
+        "numpy (the same numbers within 1e-9, slower; for trying a model out)",
+        json_schema_extra=lambda schema: _list_choices(schema, "backend"),
+    )
+
+    @field_validator("resampling", "likelihood", "backend")
+    @classmethod
+    def _known_choice(cls, value: str, info: ValidationInfo) -> str:
+        choices = filter_choices(str(info.field_name))
+        if value not in choices:
+            raise ValueError(f"choose one of {', '.join(choices)}")
+        return value
 
 
 class RangeOutliers(Section):

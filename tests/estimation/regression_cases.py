@@ -40,9 +40,10 @@ def regression_map():
     return synthetic_map(seed=5, width_km=40.0, height_km=14.0, spacing_m=200.0, cache=False)
 
 
-def fly(name: str, navigation_map) -> TrialRecord:
+def fly(name: str, navigation_map, *extra: str) -> TrialRecord:
+    """Case ``name``'s trial, with ``extra`` overrides after its own."""
     seed, overrides = CASES[name]
-    return run_trial(resolve_config(overrides=overrides), seed, navigation_map)
+    return run_trial(resolve_config(overrides=[*overrides, *extra]), seed, navigation_map)
 
 
 def save() -> None:

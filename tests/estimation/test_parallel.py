@@ -226,9 +226,9 @@ def test_the_layouts_choose_the_governors(monkeypatch):
 @contextlib.contextmanager
 def _started_layer() -> Iterator[None]:
     """numba's threading layer started (the pool runs serially before)."""
-    from coopnav.estimation import kernels
+    from coopnav.estimation import _vector_math
 
-    kernels.standard_normals(np.uint64(1), np.empty((1, 4)))
+    _vector_math.standard_normals(np.uint64(1), np.empty((1, 4)))
     yield
 
 

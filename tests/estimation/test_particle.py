@@ -274,9 +274,12 @@ def test_weights_and_estimate_against_numpy(field_map):
         x, y, _, gamma = pf.particles.T
         readings = field_map.interpolate(5100.0 + 20.0 * k + rel[:, 0], 5000.0 + rel[:, 1])
         pf.update(rel, readings, SIGMA_MAG_NT, k * 0.2)
-        log_w += reference.log_likelihood(x, y, np.cos(gamma), np.sin(gamma), rel, readings,
-                                          np.full(3, 0.5 / sigma**2), grid.values, grid.x0_m,
-                                          grid.y0_m, grid.inv_dx, grid.inv_dy)
+        cos_g, sin_g = np.cos(gamma)[:, None], np.sin(gamma)[:, None]
+        xj = x[:, None] + cos_g * rel[:, 0] - sin_g * rel[:, 1]
+        yj = y[:, None] + sin_g * rel[:, 0] + cos_g * rel[:, 1]
+        predicted = reference.bilinear(grid.values, grid.x0_m, grid.y0_m, grid.inv_dx,
+                                       grid.inv_dy, xj, yj)
+        log_w += -((readings - predicted) ** 2 / (2 * sigma**2)).sum(axis=1)
         weights, _ = normalize_log_weights(log_w)
         np.testing.assert_allclose(pf.weights, weights, rtol=1e-6)
         assert pf.ess == pytest.approx(effective_sample_size(weights), rel=1e-6)

@@ -1,11 +1,10 @@
 """A refactor keeps the numbers: short trials equal their saved results to 1e-9
-(tests/estimation/regression_cases.py)."""
+(tests/estimation/regression_cases.py), and the NumPy backend gives the compiled one's."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from regression_cases import ARRAYS, CASES, SAVED, fly, regression_map
 
 
@@ -20,9 +19,17 @@ def navigation_map():
     return regression_map()
 
 
-@pytest.mark.parametrize("name", CASES)
-def test_a_short_trial_equals_its_saved_results(name, saved, navigation_map):
-    record = fly(name, navigation_map)
+def assert_saved(record, saved, name):
     for key in ARRAYS:
         np.testing.assert_allclose(getattr(record, key), saved[f"{name}/{key}"], rtol=0,
                                    atol=1e-9, equal_nan=True, err_msg=f"{name}: {key}")
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_a_short_trial_equals_its_saved_results(name, saved, navigation_map):
+    assert_saved(fly(name, navigation_map), saved, name)
+
+
+@pytest.mark.parametrize("name", ["tracked-4", "per-vehicle-3-student-t"])
+def test_the_numpy_backend_flies_the_same_trial(name, saved, navigation_map):
+    assert_saved(fly(name, navigation_map, "filter.backend=numpy"), saved, name)

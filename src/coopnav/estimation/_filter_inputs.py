@@ -100,14 +100,12 @@ def usable_readings(rel_xy, readings, sigma):
 
 
 @numba.njit(cache=True)
-def weighing_inputs(rel_xy, readings, sigma, sigma_scale, numerator, dof):
-    """:func:`usable_readings`, with each usable reading's factor of the likelihood kernels
-    in place of its sigma: ``numerator / (dof * (sigma_scale * sigma)^2)``, i.e.
-    ``1 / (2 s^2)`` for the Gaussian (numerator 0.5, dof 1) and ``1 / (nu s^2)`` for the
-    Student-t (numerator 1, dof ``nu``), ``s`` the likelihood sigma."""
+def weighing_inputs(rel_xy, readings, sigma, sigma_scale, factor, dof):
+    """:func:`usable_readings`, with each usable reading's likelihood factor in place of its
+    sigma: ``factor(sigma_scale * sigma, dof)``, ``factor`` a likelihood's numba function
+    (:mod:`coopnav.estimation.likelihoods`)."""
     used_rel, used_readings, used_sigma = usable_readings(rel_xy, readings, sigma)
     factors = np.empty(used_sigma.size)
     for k in range(used_sigma.size):
-        likelihood_sigma = sigma_scale * used_sigma[k]
-        factors[k] = numerator / (dof * (likelihood_sigma * likelihood_sigma))
+        factors[k] = factor(sigma_scale * used_sigma[k], dof)
     return used_rel, used_readings, factors

@@ -22,10 +22,12 @@ import math
 import numba
 import numpy as np
 
-# The kernels' blocks (a power of two, for add_block_max): numba's static schedule then gives
-# a thread the particles it has just moved and weighed, still in its core's cache. And
 # Cephes' ``exp``, which the propagation's wedge tests use too.
-from coopnav.estimation.kernels import BLOCK, exp_reduced
+from coopnav.estimation._vector_math import exp_reduced
+
+# The kernels' blocks (a power of two, for add_block_max): numba's static schedule then gives
+# a thread the particles it has just moved and weighed, still in its core's cache.
+from coopnav.estimation.kernels import BLOCK
 
 #: Cephes' ``MINLOG = ln(2**-1022)``, below which ``exp`` is taken as 0.
 MIN_LOG = -7.08396418532264106224e2

@@ -1,12 +1,15 @@
 """Cooperative magnetic localization (CML): one UAV's particle filter (docs/method.md section 4).
 
 The model (Yang et al., 2020, section III.C) is the UAV's pose plus the rotation error
-``gamma`` of the group shape the ranging EKF hands over, ``p = [x, y, theta, gamma]``. The
-algorithm is a bootstrap filter in log-weights: propagate with the UAV's own odometry plus
-process noise, weigh by the group's magnetic readings against the map, resample with a
-swappable scheme (:mod:`coopnav.estimation.resampling`) when the effective sample size drops
-below a threshold. The hot loops are :mod:`coopnav.estimation.kernels`; every random number is
-drawn here from the filter's NumPy Generator, so one seed gives one result.
+``gamma`` of the group shape the ranging EKF hands over, ``p = [x, y, theta, gamma]``, laid
+out by :mod:`coopnav.estimation.state`. The algorithm is a bootstrap filter in log-weights:
+propagate with the UAV's own odometry plus process noise (eq. 13), weigh by the group's
+magnetic readings against the map (eq. 18, or another likelihood of
+:mod:`coopnav.estimation.likelihoods`), resample with a swappable scheme
+(:mod:`coopnav.estimation.resampling`) when the effective sample size drops below a threshold.
+The loops run in a backend (:mod:`coopnav.estimation.backends`): compiled, or NumPy for trying
+a model out; every random number is drawn here from the filter's NumPy Generator, so one seed
+gives one result.
 
 When the update carries no usable weight (every particle off the map, or the readings so far
 from the map that one particle takes nearly all the weight) the filter does not stop: it
@@ -22,11 +25,11 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coopnav.estimation import kernels
-from coopnav.estimation._filter_inputs import weighing_inputs
-from coopnav.estimation._normalize import normalize_in_place
 from coopnav.estimation._weight_grid import weight_grid
+from coopnav.estimation.backends import BACKENDS
+from coopnav.estimation.likelihoods import LIKELIHOODS
 from coopnav.estimation.resampling import RESAMPLERS
+from coopnav.estimation.state import CML_LAYOUT
 
 if TYPE_CHECKING:
     from coopnav.config import FilterConfig
@@ -47,20 +50,31 @@ RESPREAD_MIN_M = 50.0
 #: half the default map's 200 m node spacing.
 RESPREAD_MAX_M = 5000.0
 
-#: The magnetic likelihoods of :attr:`ParticleFilterSettings.likelihood`.
-LIKELIHOODS = ("gaussian", "student-t")
 
-_STATE_NAMES = ("x", "y", "heading", "gamma")
-_ANGLES = (2, 3)
-#: Rows of the particle array holding heading and gamma, and x, y, heading and gamma.
-_HEADING, _GAMMA = 6, 7
-_POSE = np.array([0, 1, _HEADING, _GAMMA])
-#: Rows of the particle array holding cos heading, sin heading, cos gamma and sin gamma.
-_TRIG = slice(2, 6)
-#: Rows of the particle array holding cos gamma and sin gamma (the weighing's).
-_COS_GAMMA, _SIN_GAMMA = 4, 5
-#: The rows whose weighted means the estimate takes (x, y and the angles' cos and sin).
-_MEAN_ROWS = 6
+
+class _Rows(NamedTuple):
+    """The rows the filter's steps read, looked up once from the layout."""
+
+    x: int
+    y: int
+    heading: int
+    gamma: int
+    cos_gamma: int
+    sin_gamma: int
+    #: cos and sin of heading, then of gamma (the propagation keeps all four).
+    trig: slice
+
+
+def _rows() -> _Rows:
+    row = CML_LAYOUT.row
+    trig = slice(row("cos_heading"), row("sin_gamma") + 1)
+    if CML_LAYOUT.rows[trig] != ("cos_heading", "sin_heading", "cos_gamma", "sin_gamma"):
+        raise ValueError("the propagation needs heading's and gamma's cos and sin in a row")
+    return _Rows(row("x"), row("y"), row("heading"), row("gamma"), row("cos_gamma"),
+                 row("sin_gamma"), trig)
+
+
+_ROWS = _rows()
 
 
 class FilterEvent(NamedTuple):
@@ -96,10 +110,14 @@ class ParticleFilterSettings:
     jitter_m
         Sigma of Gaussian position jitter added after each resampling, m (0: none).
     likelihood
-        ``"gaussian"`` (the paper) or ``"student-t"``: the heavy-tailed magnetic likelihood
-        of :func:`coopnav.estimation.kernels.log_likelihood_student_t`.
+        Name of the magnetic likelihood in
+        :data:`coopnav.estimation.likelihoods.LIKELIHOODS`: ``"gaussian"`` (the paper) or
+        ``"student-t"``.
     likelihood_dof
         Degrees of freedom ``nu`` of the Student-t likelihood.
+    backend
+        Name of the loops' backend in :data:`coopnav.estimation.backends.BACKENDS`:
+        ``"numba"`` (compiled) or ``"numpy"`` (the same numbers within 1e-9, slower).
     """
 
     n_particles: int
@@ -111,11 +129,15 @@ class ParticleFilterSettings:
     jitter_m: float
     likelihood: str = "gaussian"
     likelihood_dof: float = 4.0
+    backend: str = "numba"
 
     def __post_init__(self) -> None:
         if self.likelihood not in LIKELIHOODS:
             raise ValueError(f"unknown likelihood {self.likelihood!r}; choose one of "
                              f"{', '.join(LIKELIHOODS)}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown backend {self.backend!r}; choose one of "
+                             f"{', '.join(BACKENDS)}")
         if not self.likelihood_dof > 0:
             raise ValueError(f"likelihood_dof must be > 0, got {self.likelihood_dof}")
         if self.resampling not in RESAMPLERS:
@@ -144,6 +166,7 @@ class ParticleFilterSettings:
             jitter_m=config.jitter_m,
             likelihood=config.likelihood,
             likelihood_dof=config.likelihood_dof,
+            backend=config.backend,
         )
 
 
@@ -185,6 +208,9 @@ class MagneticParticleFilter:
         self.settings = settings
         self.with_gamma = with_gamma
         self.n_states = 4 if with_gamma else 3
+        self._backend = BACKENDS[settings.backend]
+        self._likelihood = LIKELIHOODS[settings.likelihood]
+        self._state_rows = CML_LAYOUT.state_rows(self.state_names)
         self.events: list[FilterEvent] = []
         self._grid_args = weight_grid(magnetic_map, grid_dtype).kernel_args()
         self._rng = rng
@@ -194,14 +220,11 @@ class MagneticParticleFilter:
         self._collapse_ess = min(COLLAPSED_ESS, 0.5 * m)
         sigmas = np.array([initial_sigma_xy_m, initial_sigma_xy_m, initial_sigma_heading_rad,
                            initial_sigma_gamma_rad if with_gamma else 0.0])
-        # Rows x, y, cos and sin of heading and of gamma (_TRIG), heading, gamma: the
-        # propagation keeps them, the weights and the circular means reuse them, and
-        # resampling carries them along with the particles.
-        self._state = np.empty((8, m))
+        self._state = np.empty((CML_LAYOUT.n_rows, m))
         draws = rng.standard_normal((4, m))
-        self._state[_POSE] = np.array([*pose, 0.0])[:, None] + sigmas[:, None] * draws
-        heading, gamma = self._state[_HEADING], self._state[_GAMMA]
-        self._state[_TRIG] = np.cos(heading), np.sin(heading), np.cos(gamma), np.sin(gamma)
+        self._state[CML_LAYOUT.state_rows(CML_LAYOUT.states)] = (
+            np.array([*pose, 0.0])[:, None] + sigmas[:, None] * draws)
+        CML_LAYOUT.fill_trig(self._state)
         self._spare = np.empty_like(self._state)
         self._noise = np.empty((0, m))
         self._log_likelihood = np.empty(m)
@@ -243,12 +266,13 @@ class MagneticParticleFilter:
         key = np.uint64(self._rng.bit_generator.random_raw())
         self._means = None
         scale = self.settings.process_noise_scale
-        state = self._state
-        kernels.propagate(state[0], state[1], state[_HEADING], state[_GAMMA], state[_TRIG], speed,
-                          yaw_rate, float(dt_s), key,
-                          scale * sigma_v_mps, scale * sigma_yaw_rate_rps,
-                          self.settings.gamma_sigma_rad if gamma_sigma_rad is None
-                          else gamma_sigma_rad, self.with_gamma)
+        state, rows = self._state, _ROWS
+        self._backend.propagate(state[rows.x], state[rows.y], state[rows.heading],
+                                state[rows.gamma], state[rows.trig], speed, yaw_rate,
+                                float(dt_s), key, scale * sigma_v_mps,
+                                scale * sigma_yaw_rate_rps,
+                                self.settings.gamma_sigma_rad if gamma_sigma_rad is None
+                                else gamma_sigma_rad, self.with_gamma)
 
     def update(self, rel_xy: ArrayLike, readings_nt: ArrayLike, sigma_mag_nt: ArrayLike,
                time_s: float) -> None:
@@ -276,31 +300,22 @@ class MagneticParticleFilter:
             sigma = np.ascontiguousarray(np.broadcast_to(sigma, readings.shape))
         if rel.shape[0] != readings.size:
             raise ValueError(f"{rel.shape[0]} relative positions for {readings.size} readings")
-        student_t = self.settings.likelihood == "student-t"
-        nu = self.settings.likelihood_dof
-        rel, readings, factors = weighing_inputs(
-            rel, readings, sigma, self.settings.likelihood_sigma_scale,
-            1.0 if student_t else 0.5, nu if student_t else 1.0)
+        likelihood, backend, dof = self._likelihood, self._backend, self.settings.likelihood_dof
+        rel, readings, factors = backend.weighing_inputs(
+            rel, readings, sigma, self.settings.likelihood_sigma_scale, likelihood.factor, dof)
         if not readings.size:
             return
-        # Rows by integer index: unpacking a slice of them costs a microsecond more a step.
-        state = self._state
-        x, y, cos_gamma, sin_gamma = state[0], state[1], state[_COS_GAMMA], state[_SIN_GAMMA]
-        if student_t:
-            kernels.log_likelihood_student_t(x, y, cos_gamma, sin_gamma, rel, readings, factors,
-                                             0.5 * (nu + 1.0), *self._grid_args,
-                                             self._log_likelihood)
-        else:
-            kernels.log_likelihood(x, y, cos_gamma, sin_gamma, rel, readings, factors,
-                                   *self._grid_args, self._log_likelihood)
+        state, rows = self._state, _ROWS
+        backend.log_likelihood(likelihood.cost, likelihood.scale(dof), state[rows.x],
+                               state[rows.y], state[rows.cos_gamma], state[rows.sin_gamma], rel,
+                               readings, factors, *self._grid_args, self._log_likelihood)
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights
         # stay for a re-spread, which resamples by them.
         log_w = self._log_likelihood
         weights = self._spare_weights
-        means = np.empty(_MEAN_ROWS)
-        log_normalizer, ess = normalize_in_place(self._log_w, log_w, weights,
-                                                 self._state[:_MEAN_ROWS],
-                                                 means)
+        means = np.empty(CML_LAYOUT.n_mean_rows)
+        log_normalizer, ess = backend.normalize(self._log_w, log_w, weights,
+                                                self._state[:CML_LAYOUT.n_mean_rows], means)
         if not math.isfinite(log_normalizer):
             self._respread(time_s, "no-likelihood")
             return
@@ -325,19 +340,18 @@ class MagneticParticleFilter:
         """
         if self._means is None:
             # All rows: BLAS may sum a row otherwise in a product of fewer.
-            self._means = (self._state @ self._weights)[:_MEAN_ROWS]
-        x, y, cos_h, sin_h, cos_g, sin_g = self._means.tolist()
-        mean = [x, y, math.atan2(sin_h, cos_h), math.atan2(sin_g, cos_g)]
-        return np.array(mean[: self.n_states])
+            self._means = (self._state @ self._weights)[:CML_LAYOUT.n_mean_rows]
+        return CML_LAYOUT.estimate(self._means, self.state_names)
 
     def covariance(self) -> NDArray[np.float64]:
         """Weighted covariance ``(n_states, n_states)`` about :meth:`estimate` (m, rad).
 
         Angle deviations are wrapped into (-pi, pi] before they are multiplied.
         """
-        deviation = self._state[_POSE[: self.n_states]] - self.estimate()[:, None]
-        for row in _ANGLES[: self.n_states - 2]:
-            deviation[row] = _wrap(deviation[row])
+        deviation = self._state[self._state_rows] - self.estimate()[:, None]
+        for k, name in enumerate(self.state_names):
+            if name in CML_LAYOUT.angles:
+                deviation[k] = _wrap(deviation[k])
         return (deviation * self._weights) @ deviation.T
 
     @property
@@ -351,7 +365,7 @@ class MagneticParticleFilter:
 
         Headings are as propagated, not wrapped.
         """
-        particles = self._state[_POSE[: self.n_states]].T
+        particles = self._state[self._state_rows].T
         particles.flags.writeable = False
         return particles
 
@@ -365,7 +379,7 @@ class MagneticParticleFilter:
     @property
     def state_names(self) -> tuple[str, ...]:
         """Names of the state components, in order."""
-        return _STATE_NAMES[: self.n_states]
+        return CML_LAYOUT.states[: self.n_states]
 
     # -- internals ---------------------------------------------------------------------------
 

@@ -1,13 +1,31 @@
-"""Plain NumPy versions of :mod:`coopnav.estimation.kernels`, for tests and benchmarks.
+"""The particle filter's loops in plain NumPy: the ``"numpy"`` backend
+(:mod:`coopnav.estimation.backends`) and the reference the compiled kernels are tested
+against.
 
 Written from the equations, independently of the compiled code (their own bilinear
-interpolation included), vectorized over particles; slow but easy to check by eye.
+interpolation and noise stream included), vectorized over particles; slow but easy to read
+and to change. Each function has the signature of its compiled twin and writes its results
+in place. The noise is the compiled kernels' counter stream (SplitMix64 and the 128-layer
+ziggurat, :mod:`coopnav.estimation._vector_math`): every draw's first try vectorized, the few
+that need more drawn one at a time by :func:`normal_draw`.
 """
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
+
+from coopnav.estimation._vector_math import DRAW_STRIDE, ZIGGURAT_F, ZIGGURAT_X
+from coopnav.estimation.motion import step_arrays
+
+#: Cephes' ``MINLOG``: a weight below ``exp(MIN_LOG)`` of the largest is 0, as compiled.
+MIN_LOG = -7.08396418532264106224e2
+
+_MASK = 2**64 - 1
+_GOLDEN_GAMMA = 0x9E3779B97F4A7C15
 
 
 def bilinear(values: NDArray[np.floating], x0: float, y0: float, inv_dx: float, inv_dy: float,
@@ -27,13 +45,27 @@ def bilinear(values: NDArray[np.floating], x0: float, y0: float, inv_dx: float, 
     return np.where(inside, bottom + ty * (top - bottom), np.nan)
 
 
-def _residuals(px: NDArray[np.float64], py: NDArray[np.float64],
-               cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
-               rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
-               values: NDArray[np.floating], x0: float, y0: float, inv_dx: float,
-               inv_dy: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """``(M, N')`` reading minus map at each particle's prediction of every UAV with a
-    reading, and the ``(N,)`` mask of those UAVs."""
+def weighing_inputs(rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
+                    sigma: NDArray[np.float64], sigma_scale: float, factor: Any, dof: float
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The usable readings (finite, of a UAV with a finite relative position, sigma > 0), in
+    order, and each one's likelihood factor ``factor(sigma_scale * sigma, dof)`` (the Python
+    form of a likelihood's numba ``factor``)."""
+    keep = np.isfinite(readings) & np.isfinite(rel_xy).all(axis=1) & (sigma > 0.0)
+    factors = np.asarray(factor.py_func(sigma_scale * sigma[keep], dof), dtype=np.float64)
+    return np.ascontiguousarray(rel_xy[keep]), readings[keep], factors
+
+
+def log_likelihood(cost: Any, scale: float, px: NDArray[np.float64], py: NDArray[np.float64],
+                   cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
+                   rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
+                   factors: NDArray[np.float64], values: NDArray[np.floating], columns: int,
+                   shift: int, x0: float, y0: float, inv_dx: float, inv_dy: float,
+                   out: NDArray[np.float64]) -> None:
+    """:func:`coopnav.estimation.kernels.log_likelihood`: ``-scale * sum_j cost(r_j, f_j)``
+    with ``r_j`` the reading minus the map at ``(x, y) + Rot(gamma) r_j`` (eqs. 15 and 18),
+    ``-inf`` off the map, into ``out``; ``cost`` a likelihood's numba function, called in its
+    Python form on whole arrays."""
     used = ~np.isnan(readings)
     rx = rel_xy[used, 0][None, :]
     ry = rel_xy[used, 1][None, :]
@@ -41,38 +73,51 @@ def _residuals(px: NDArray[np.float64], py: NDArray[np.float64],
     sin_g = sin_gamma[:, None]
     xj = px[:, None] + cos_g * rx - sin_g * ry
     yj = py[:, None] + sin_g * rx + cos_g * ry
-    return readings[used][None, :] - bilinear(values, x0, y0, inv_dx, inv_dy, xj, yj), used
+    predicted = bilinear(values[:, :columns], x0, y0, inv_dx, inv_dy, xj, yj)
+    residual = readings[used][None, :] - predicted
+    total = -cost.py_func(residual, factors[used][None, :]).sum(axis=1) * scale
+    out[:] = np.where(np.isnan(total), -np.inf, total)
 
 
-def log_likelihood(px: NDArray[np.float64], py: NDArray[np.float64],
-                   cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
-                   rel_xy: NDArray[np.float64],
-                   readings: NDArray[np.float64], inv_two_sigma2: NDArray[np.float64],
-                   values: NDArray[np.floating], x0: float, y0: float,
-                   inv_dx: float, inv_dy: float) -> NDArray[np.float64]:
-    """:func:`coopnav.estimation.kernels.log_likelihood`, returning ``(M,)``."""
-    residual, used = _residuals(px, py, cos_gamma, sin_gamma, rel_xy, readings, values, x0,
-                                y0, inv_dx, inv_dy)
-    total = -(residual * residual * inv_two_sigma2[used][None, :]).sum(axis=1)
-    return np.where(np.isnan(total), -np.inf, total)
+def propagate(px: NDArray[np.float64], py: NDArray[np.float64], ph: NDArray[np.float64],
+              pg: NDArray[np.float64], trig: NDArray[np.float64], speed: NDArray[np.float64],
+              yaw_rate: NDArray[np.float64], dt: float, key: np.uint64, sigma_v: float,
+              sigma_w: float, sigma_gamma: float, step_gamma: bool) -> None:
+    """:func:`coopnav.estimation.kernels.propagate`: every particle through the ``K``
+    odometry samples with its own noisy odometry (eq. 13, :func:`motion.step_arrays
+    <coopnav.estimation.motion.step_arrays>`), then gamma's random walk, in place."""
+    rows = 2 * speed.size + 1
+    noise = standard_normals(int(key), rows, px.size)
+    x, y, heading = px, py, ph
+    for k in range(speed.size):
+        x, y, heading = step_arrays(x, y, heading, speed[k] + sigma_v * noise[2 * k],
+                                    yaw_rate[k] + sigma_w * noise[2 * k + 1], dt)
+    px[:], py[:], ph[:] = x, y, heading
+    if speed.size:
+        trig[0], trig[1] = np.cos(heading), np.sin(heading)
+    if step_gamma:
+        pg += sigma_gamma * noise[2 * speed.size]
+        trig[2], trig[3] = np.cos(pg), np.sin(pg)
 
 
-def log_likelihood_student_t(px: NDArray[np.float64], py: NDArray[np.float64],
-                             cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
-                             rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
-                             inv_nu_sigma2: NDArray[np.float64], half_nu_plus_one: float,
-                             values: NDArray[np.floating], x0: float, y0: float,
-                             inv_dx: float, inv_dy: float) -> NDArray[np.float64]:
-    """:func:`coopnav.estimation.kernels.log_likelihood_student_t`, returning ``(M,)``."""
-    residual, used = _residuals(px, py, cos_gamma, sin_gamma, rel_xy, readings, values, x0,
-                                y0, inv_dx, inv_dy)
-    terms = np.log1p(residual * residual * inv_nu_sigma2[used][None, :])
-    total = -half_nu_plus_one * terms.sum(axis=1)
-    return np.where(np.isnan(total), -np.inf, total)
-
-
-_MASK = 2**64 - 1
-_GOLDEN_GAMMA = 0x9E3779B97F4A7C15
+def normalize(log_prior: NDArray[np.float64], log_w: NDArray[np.float64],
+              weights: NDArray[np.float64], state: NDArray[np.float64],
+              means: NDArray[np.float64]) -> tuple[float, float]:
+    """:func:`coopnav.estimation._normalize.normalize_in_place`: the prior added to the
+    update's log-weights and the sum normalized in place; ``(log_normalizer, ess)``."""
+    log_w += log_prior
+    peak = float(np.max(log_w))
+    if not math.isfinite(peak):
+        return peak, 0.0
+    shifted = log_w - peak
+    w = np.where(shifted < MIN_LOG, 0.0, np.exp(np.maximum(shifted, MIN_LOG)))
+    total = float(w.sum())
+    log_normalizer = peak + math.log(total)
+    scale = 1.0 / total
+    weights[:] = w * scale
+    log_w -= log_normalizer
+    means[:] = (state @ w) * scale
+    return log_normalizer, total * total / float((w * w).sum())
 
 
 def _splitmix(state: int) -> int:
@@ -83,11 +128,17 @@ def _splitmix(state: int) -> int:
     return z ^ (z >> 31)
 
 
-def normal_draw(key: int, draw: int) -> float:
-    """:func:`coopnav.estimation.kernels.normal_draw`, one number at a time in plain Python:
-    the 128-layer ziggurat (Marsaglia and Tsang, 2000) on SplitMix64 counters."""
-    from coopnav.estimation.kernels import DRAW_STRIDE, ZIGGURAT_F, ZIGGURAT_X
+def _splitmix_array(states: NDArray[np.uint64]) -> NDArray[np.uint64]:
+    """:func:`_splitmix` of every state, in wrapping 64-bit NumPy arithmetic."""
+    z = states
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
 
+
+def normal_draw(key: int, draw: int) -> float:
+    """:func:`coopnav.estimation._vector_math.normal_draw`, one number at a time in plain
+    Python: the 128-layer ziggurat (Marsaglia and Tsang, 2000) on SplitMix64 counters."""
     r = float(ZIGGURAT_X[1])
     counters = iter(range(draw * DRAW_STRIDE + 1, (draw + 1) * DRAW_STRIDE))
 
@@ -116,22 +167,17 @@ def normal_draw(key: int, draw: int) -> float:
 
 
 def standard_normals(key: int, rows: int, m: int) -> NDArray[np.float64]:
-    """:func:`coopnav.estimation.kernels.standard_normals`: ``(rows, m)``, row ``d`` of
-    column ``p`` being draw ``p rows + d``."""
-    return np.array([[normal_draw(key, p * rows + d) for p in range(m)] for d in range(rows)])
-
-
-def propagate(px: NDArray[np.float64], py: NDArray[np.float64], ph: NDArray[np.float64],
-              pg: NDArray[np.float64], speed: NDArray[np.float64], yaw_rate: NDArray[np.float64],
-              dt: float, noise: NDArray[np.float64], sigma_v: float, sigma_w: float,
-              sigma_gamma: float) -> tuple[NDArray[np.float64], ...]:
-    """:func:`coopnav.estimation.kernels.propagate`, returning new ``(x, y, heading, gamma)``."""
-    x, y, heading, gamma = (np.array(a, dtype=np.float64) for a in (px, py, ph, pg))
-    for k in range(speed.size):
-        v = speed[k] + sigma_v * noise[2 * k]
-        heading = heading + dt * (yaw_rate[k] + sigma_w * noise[2 * k + 1])
-        x = x + dt * v * np.cos(heading)
-        y = y + dt * v * np.sin(heading)
-    if noise.shape[0] > 2 * speed.size:
-        gamma = gamma + sigma_gamma * noise[2 * speed.size]
-    return x, y, heading, gamma
+    """:func:`coopnav.estimation._vector_math.standard_normals`: ``(rows, m)``, row ``d`` of
+    column ``p`` being draw ``p rows + d``; the first tries vectorized, the rest by
+    :func:`normal_draw`."""
+    draws = (np.arange(m, dtype=np.uint64)[None, :] * np.uint64(rows)
+             + np.arange(rows, dtype=np.uint64)[:, None])
+    counters = draws * np.uint64(DRAW_STRIDE) + np.uint64(1)
+    word = _splitmix_array(np.uint64(key % 2**64) + counters * np.uint64(_GOLDEN_GAMMA))
+    layer = (word & np.uint64(127)).astype(np.intp)
+    negative = ((word >> np.uint64(7)) & np.uint64(1)) == 1
+    z = (word >> np.uint64(11)).astype(np.float64) * 2.0**-53 * ZIGGURAT_X[layer]
+    out = np.where(negative, -z, z)
+    for d, p in zip(*np.nonzero(z >= ZIGGURAT_X[layer + 1]), strict=True):
+        out[d, p] = normal_draw(key, int(draws[d, p]))
+    return out
