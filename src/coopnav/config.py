@@ -203,7 +203,8 @@ def filter_choices(key: str) -> tuple[str, ...]:
     from coopnav.estimation.likelihoods import LIKELIHOODS
     from coopnav.estimation.resampling import RESAMPLERS
 
-    registries = {"resampling": RESAMPLERS, "likelihood": LIKELIHOODS, "backend": BACKENDS}
+    registries: dict[str, dict[str, Any]] = {
+        "resampling": RESAMPLERS, "likelihood": LIKELIHOODS, "backend": BACKENDS}
     return tuple(registries[key])
 
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -21,18 +20,19 @@ import numpy as np
 from coopnav.bench._flights import TRIAL_UAVS, warmed_trial
 from coopnav.bench._scene import SEED
 from coopnav.bench._settings import BenchSettings, Log
-from coopnav.estimation import kernels, particle
 from coopnav.estimation._parallel import chosen_layout
+from coopnav.estimation.backends import BACKENDS
 from coopnav.estimation.ekf import RangingEKF
 from coopnav.simulation import run_trial
 
-#: The calls timed, by part: the module (or class) attribute each is called through. The EKF's
-#: is its whole step (the compiled predict and update, and the covariance analysis of its
-#: error that gamma's walk follows, docs/method.md section 4).
-TIMED: dict[str, tuple[tuple[ModuleType | type, str], ...]] = {
-    "propagate": ((kernels, "propagate"),),
-    "weigh": ((kernels, "log_likelihood"), (kernels, "log_likelihood_student_t")),
-    "normalize": ((particle, "normalize_in_place"),),
+#: The calls timed, by part: the attribute (of a module, class or object) each is called
+#: through: the particle filters' compiled loops, and the EKF's whole step (the compiled
+#: predict and update, and the covariance analysis of its error that gamma's walk follows,
+#: docs/method.md section 4).
+TIMED: dict[str, tuple[tuple[object, str], ...]] = {
+    "propagate": ((BACKENDS["numba"], "propagate"),),
+    "weigh": ((BACKENDS["numba"], "log_likelihood"),),
+    "normalize": ((BACKENDS["numba"], "normalize"),),
     "ekf": ((RangingEKF, "predict_and_update"),),
 }
 #: Seconds in the hour the figures are scaled to.
@@ -40,7 +40,7 @@ HOUR_S = 3600.0
 
 
 @contextmanager
-def timed_calls(places: dict[str, tuple[tuple[ModuleType | type, str], ...]]
+def timed_calls(places: dict[str, tuple[tuple[object, str], ...]]
                 ) -> Iterator[dict[str, list[float]]]:
     """Time every call made through the module attributes of ``places`` while in the block.
 

@@ -37,9 +37,12 @@ from coopnav.estimation import (
     reference,
 )
 from coopnav.estimation._weight_grid import WeightGrid, weight_grid
+from coopnav.estimation.likelihoods import LIKELIHOODS
 from coopnav.maps import KernelGrid
 from coopnav.maps._interp import BILINEAR, interpolate_points
 
+#: The likelihood the weight kernel is measured with (the paper's).
+GAUSSIAN = LIKELIHOODS["gaussian"]
 #: Relative tolerance of the compiled weight kernel against the NumPy reference.
 KERNEL_RTOL = 1e-9
 #: Per-axis spread of the interpolation points about each UAV, m (a few filter clouds wide).
@@ -69,12 +72,13 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
         return inputs.weigh(grid, out)
 
     map_grid = scene.magnetic_map.kernel_grid(np.float64)
+    grid64 = weight_grid(scene.magnetic_map, np.float64)
 
     def numpy_reference() -> NDArray[np.float64]:
-        return reference.log_likelihood(*inputs, map_grid.values, map_grid.x0_m, map_grid.y0_m,
-                                        map_grid.inv_dx, map_grid.inv_dy)
+        expected = np.empty(m)
+        reference.log_likelihood(GAUSSIAN.cost, 1.0, *inputs, *grid64.kernel_args(), expected)
+        return expected
 
-    grid64 = weight_grid(scene.magnetic_map, np.float64)
     grid32 = weight_grid(scene.magnetic_map, np.float32)
     repeats, budget = settings.kernel_repeats, settings.kernel_budget_s
     kernel_s = best_of(compiled(grid64), repeats, budget)
@@ -298,7 +302,7 @@ class _WeightInputs(NamedTuple):
     def weigh(self, grid: WeightGrid, out: NDArray[np.float64]) -> Callable[[], None]:
         """A call of the weight kernel on these inputs and ``grid``, into ``out``."""
         args = grid.kernel_args()
-        return lambda: kernels.log_likelihood(*self, *args, out)
+        return lambda: kernels.log_likelihood(GAUSSIAN.cost, 1.0, *self, *args, out)
 
 
 def _max_abs_difference(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:

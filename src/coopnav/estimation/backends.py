@@ -13,15 +13,20 @@ its sines differ in the last bits), slowly: the place to try a new model first
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from dataclasses import dataclass
 
 from coopnav.estimation import kernels, reference
 from coopnav.estimation._filter_inputs import weighing_inputs
 from coopnav.estimation._normalize import normalize_in_place
 
 
-class Backend(NamedTuple):
-    """The particle filter's loops (:mod:`coopnav.estimation.kernels` for the signatures)."""
+@dataclass
+class Backend:
+    """The particle filter's loops (:mod:`coopnav.estimation.kernels` for the signatures).
+
+    A filter calls them through its backend's attributes, so a profiler may wrap one in place
+    (``coopnav bench``'s breakdown does).
+    """
 
     weighing_inputs: Callable[..., tuple]
     log_likelihood: Callable[..., None]
