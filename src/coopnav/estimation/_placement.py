@@ -10,7 +10,8 @@ def place_group(estimate, relative, headings, tracked, out):
     """Every UAV's pose from the tracked UAV's particle-filter ``estimate`` (x, y, heading[,
     gamma]) and its EKF's ``relative`` positions ``(N, 2)`` and ``headings`` ``(N,)``, into
     ``out`` ``(N, 3)``: ``p_t + Rot(gamma) r_j`` and ``heading_j + gamma`` (Yang et al., 2020,
-    eq. 9), the tracked UAV itself at the estimate. NaN rows of the EKF stay NaN."""
+    eq. 15, with the relative positions of eqs. 9 and 10), the tracked UAV itself at the
+    estimate. NaN rows of the EKF stay NaN."""
     gamma = estimate[3] if estimate.size > 3 else 0.0
     c = math.cos(gamma)
     s = math.sin(gamma)

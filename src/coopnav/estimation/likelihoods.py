@@ -14,7 +14,7 @@ likelihood sigma (so that the particle loop multiplies, never divides); and ``sc
 it into its vectorized loop, and the NumPy backend (:mod:`coopnav.estimation.reference`)
 calls its Python form on whole arrays, so ``cost`` must use only arithmetic and NumPy
 functions that work on scalars and arrays alike. A new likelihood is a new entry of
-:data:`LIKELIHOODS`; docs/method.md section 4 works one through.
+:data:`LIKELIHOODS`; docs/method.md section 8 works one through.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ angle's the direction of its mean cosine and sine. Resampling moves whole column
 row travels with its particle.
 
 Code reads rows by name (``layout.row("gamma")``), never by number, so a state added to the
-layout (docs/method.md section 4 shows how) reaches the propagation, the weights, the
+layout (docs/method.md section 8 shows how) reaches the propagation, the weights, the
 estimate and the covariance without another change.
 """
 
