@@ -217,7 +217,7 @@ class FilterConfig(Section):
     section 4).
 
     The tuning the paper leaves open is explicit here, never hidden in code; the defaults and
-    the measurements behind them are documented in the README.
+    the measurements behind them are documented in docs/tuning.md.
     """
 
     particles: int = Field(10000, ge=1, le=MAX_PARTICLES,

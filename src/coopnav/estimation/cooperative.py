@@ -7,7 +7,7 @@ updates with its ranges; the particle filter predicts with the UAV's own odometr
 its particles by all N magnetic readings of step r at the positions the EKF's relative
 positions give. The filters therefore run s steps behind (s = the lag from the comms model),
 and the estimate handed to the controller at step k is the filter output at k - s plus the
-UAV's own dead reckoning from k - s to k (paper eq. 9). Every range taken reaches the EKF
+UAV's own dead reckoning from k - s to k (paper eq. 8). Every range taken reaches the EKF
 once, whatever the group's parity; the tracked UAV's EKF counts them by pair.
 
 A UAV that a filtering UAV's store leaves out of the group for silence (see
