@@ -344,6 +344,28 @@ def test_covariance_stays_positive_definite_over_an_hour():
     assert shape_error_rms_m(run.ekf_poses[-1:], run.flight.truth[-1:])[0] < 3.0
 
 
+@pytest.mark.parametrize(("n", "sigma_range_m"), [(4, SIGMA_RANGE_M), (4, 1e-6), (8, 1e-3),
+                                                  (8, 1e-6)])
+def test_covariance_stays_positive_definite_through_precise_ranges(n, sigma_range_m):
+    """Thousands of range updates, down to ranges a million times more precise than the
+    paper's, whose P has eigenvalues from ~1e-12 (the shape) to ~1e2 (the group's unobserved
+    translation and turn): after every update P is symmetric and positive definite."""
+    steps = 2_500
+    rng = np.random.default_rng(9 + n)
+    flight = simulate_flight(n, steps, rng, SENSORS.bias_fraction)
+    ekf = RangingEKF(flight.initial, SIGMA_V_MPS, SIGMA_W_RPS)
+    for k in range(steps):
+        pairs = flight.pairs[k]
+        ranges = (true_distances(flight.truth[k + 1], pairs)
+                  + sigma_range_m * rng.standard_normal(len(pairs)))
+        ekf.predict(flight.speed_mps[k], flight.yaw_rate_rps[k], DT_S)
+        ekf.update_ranges(pairs, ranges, sigma_range_m)
+        assert np.array_equal(ekf.P, ekf.P.T), k
+        np.linalg.cholesky(ekf.P)
+        assert np.linalg.eigvalsh(ekf.P).min() > 0, k
+    assert sum(len(pairs) for pairs in flight.pairs) >= 5_000
+
+
 def test_distance_error_of_measured_pairs_is_the_papers_order(paper_runs):
     """Paper Table 3: about 0.6 m. This filter sees no lag and an exact motion model, so it
     does better (about 0.25 m); the band catches a filter that ignores or overfits ranges."""

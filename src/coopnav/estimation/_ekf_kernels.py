@@ -87,8 +87,12 @@ def update_ranges(x, P, first, second, z, variance, min_range, gate_threshold):
     predicted distance is below ``min_range``, and the ranges the gate rejected (a
     normalized innovation squared above ``gate_threshold``; ``inf``: none is).
 
-    ``K = P H^T S^-1``; Joseph form multiplied out, ``P + L K^T + K L^T`` with
-    ``L = K S / 2 - P H^T``: as :meth:`coopnav.estimation.ekf.RangingEKF.update_ranges`.
+    ``K = P H^T S^-1``, ``S = H P H^T + R``. The covariance is the Joseph form
+    ``(I - K H) P (I - K H)^T + K R K^T`` multiplied out, ``P + L K^T + K L^T`` with
+    ``L = K S / 2 - P H^T`` (the two agree for any ``K``): one ``3N x 3N`` product, its sum
+    with its transpose added to ``P``, so ``P`` stays exactly symmetric; not a product of
+    factors, so rounding may leave it indefinite where its smallest eigenvalue is below about
+    ``1e-16 ||P||`` (:mod:`coopnav.estimation.ekf`).
     """
     m = x.size
     distance = np.empty(z.size)

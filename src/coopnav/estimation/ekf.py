@@ -12,8 +12,15 @@ columns leave the state, which marginalizes it out exactly, and the group shrink
 holds the UAVs of :attr:`RangingEKF.members` in order; every argument and result is by UAV of
 the original group, with NaN for the UAVs dropped.
 
-The equations are the standard EKF the paper cites (Simon, Optimal State Estimation, 2006),
-with the Joseph form of the covariance update (ibid., chapter 5) for robustness.
+The equations are the standard EKF the paper cites (Simon, Optimal State Estimation, 2006).
+The covariance update is the Joseph form (ibid., chapter 5),
+``(I - K H) P (I - K H)^T + K R K^T``, multiplied out: ``P + L K^T + K L^T`` with
+``L = K S / 2 - P H^T``, ``S = H P H^T + R``. The two are equal for any gain ``K``, so the
+update keeps the Joseph form's first-order insensitivity to errors in ``K``; and it is exactly
+symmetric. In floating point neither form keeps ``P`` positive definite once its smallest
+eigenvalue nears ``1e-16 ||P||``: with the paper's odometry noise, range sigmas below about
+3e-7 m, where the product form, tried, came out indefinite as often. From the paper's range
+noise down to 1e-6 m, ``P`` stays positive definite (tests/estimation/test_ekf.py).
 """
 
 from __future__ import annotations
@@ -194,7 +201,8 @@ class RangingEKF:
 
     def update_ranges(self, pairs: ArrayLike, ranges_m: ArrayLike,
                       sigma_range_m: ArrayLike) -> None:
-        """Update with one radio step's ranges (eq. 7), all pairs in one batch.
+        """Update with one radio step's ranges (eq. 7), all pairs in one batch; ``P`` by the
+        Joseph form multiplied out (see the module's docstring).
 
         Parameters
         ----------
