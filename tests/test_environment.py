@@ -1,5 +1,6 @@
-"""Importing coopnav sets numba's OpenMP spin count and, on AVX-512 hosts, 512-bit vectors,
-unless the user chose otherwise."""
+"""coopnav's own entry points (the command line, its Monte Carlo workers) set numba's OpenMP
+spin count and, on AVX-512 hosts, 512-bit vectors, unless the user chose otherwise; importing
+coopnav sets nothing."""
 
 import os
 import subprocess
@@ -10,18 +11,49 @@ import pytest
 
 from coopnav._environment import (
     OWN_FEATURES,
+    SPIN_COUNT,
     llvm_host_features,
     set_vector_width,
     vector_width,
+    worker_environ,
 )
+from coopnav.montecarlo import Backend, worker_session
 
 AVX512_HOST = "+sse2,+avx2,+avx512f,+avx512dq"
 AVX2_HOST = "+sse2,+avx2,-avx512f"
 OWNED = f"{AVX512_HOST},-prefer-256-bit"
-SPIN_SCRIPT = "import os, coopnav; print(os.environ.get('GOMP_SPINCOUNT', 'unset'))"
-#: Both kernels on fixed inputs, in a fresh cache so they compile for this process's target.
+#: Every public module imported: the environment must be the same after as before.
+IMPORT_SCRIPT = """
+import os
+before = dict(os.environ)
+import coopnav, coopnav.simulation, coopnav.montecarlo, coopnav.bench, coopnav.experiments
+from coopnav import run_trial
+changed = sorted(k for k in {*before, *os.environ} if before.get(k) != os.environ.get(k))
+print(changed)
+"""
+#: The command line with one more command that shows what numba and OpenMP were given, on a
+#: host that claims AVX-512 (argv[1]: "avx512") or none.
+CLI_SCRIPT = """
+import os, sys
+from coopnav import _environment
+from coopnav.cli import app
+assert "numba" not in sys.modules, "numba was imported before the command line started"
+if sys.argv[1] == "avx512":
+    _environment.llvm_host_features = lambda: "+sse2,+avx2,+avx512f"
+
+@app.command("probe")
+def probe():
+    from numba.core import config
+    print(os.environ.get("GOMP_SPINCOUNT", "unset"), config.CPU_FEATURES)
+
+app(["probe"])
+"""
+#: Both kernels on fixed inputs, in a fresh cache so they compile for this process's target,
+#: with the settings of coopnav's entry points.
 KERNEL_SCRIPT = """
-import sys, numpy as np, coopnav
+import sys, numpy as np
+from coopnav._environment import apply
+apply()
 from coopnav.estimation import kernels
 m = 3001
 rng = np.random.default_rng(5)
@@ -35,8 +67,9 @@ values[:, :60] = np.sin(np.arange(60 * 50) / 17.0).reshape(50, 60) * 100.0
 rel = rng.normal(0.0, 100.0, (7, 2))
 readings = rng.normal(0.0, 50.0, 7)
 out = np.empty(m)
-kernels.log_likelihood(x, y, trig[2], trig[3], rel, readings, np.full(7, 0.02), values, 60,
-                       6, 0.0, 0.0, 0.1, 0.1, out)
+from coopnav.estimation.likelihoods import gaussian_cost
+kernels.log_likelihood(gaussian_cost, 1.0, x, y, trig[2], trig[3], rel, readings,
+                       np.full(7, 0.02), values, 60, 6, 0.0, 0.0, 0.1, 0.1, out)
 from coopnav.estimation._normalize import normalize_in_place
 state = np.vstack([x, y, heading, gamma, trig])
 weights, means = np.empty(m), np.empty(8)
@@ -53,16 +86,35 @@ def clean_environment(**given: str) -> dict[str, str]:
     return {**{k: v for k, v in os.environ.items() if k not in ours}, **given}
 
 
+def test_importing_coopnav_leaves_the_environment_alone():
+    done = subprocess.run([sys.executable, "-c", IMPORT_SCRIPT], env=clean_environment(),
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split("\n")[-2] == "[]"
+
+
+def test_public_names_are_there_on_first_use():
+    import coopnav
+    from coopnav.simulation import run_trial
+
+    assert coopnav.run_trial is run_trial
+    assert all(getattr(coopnav, name) is not None for name in coopnav.__all__)
+    assert set(coopnav.__all__) <= set(dir(coopnav))
+    with pytest.raises(AttributeError, match="no attribute 'absent'"):
+        _ = coopnav.absent
+
+
 @pytest.mark.parametrize("given, expected", [
-    ({}, "3000000"),
+    ({}, SPIN_COUNT),
     ({"GOMP_SPINCOUNT": "0"}, "0"),
     ({"OMP_WAIT_POLICY": "PASSIVE"}, "unset"),
 ])
-def test_spin_count_after_import(given, expected):
-    done = subprocess.run([sys.executable, "-c", SPIN_SCRIPT], env=clean_environment(**given),
-                          capture_output=True, text=True, timeout=120)
+def test_spin_count_of_the_command_line(given, expected):
+    done = subprocess.run([sys.executable, "-c", CLI_SCRIPT, "avx2"],
+                          env=clean_environment(**given), capture_output=True, text=True,
+                          timeout=300)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split()[-1] == expected
+    assert done.stdout.split()[-2] == expected
 
 
 def test_avx512_host_gets_512_bit_vectors():
@@ -104,13 +156,11 @@ def test_inherited_features_follow_this_host():
     assert environ["NUMBA_CPU_FEATURES"] == f"{other},-prefer-256-bit"
 
 
-def test_numba_compiles_for_the_features_set():
-    script = "import coopnav, os; from numba.core import config; " \
-             "print(config.CPU_FEATURES == os.environ.get('NUMBA_CPU_FEATURES'))"
-    done = subprocess.run([sys.executable, "-c", script], env=clean_environment(),
-                          capture_output=True, text=True, timeout=120)
+def test_command_line_gives_numba_its_features_before_numba_starts():
+    done = subprocess.run([sys.executable, "-c", CLI_SCRIPT, "avx512"],
+                          env=clean_environment(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split()[-1] == "True"
+    assert done.stdout.split()[-1] == "+sse2,+avx2,+avx512f,-prefer-256-bit"
 
 
 def test_kernels_and_weights_bit_identical_at_both_vector_widths(tmp_path):
@@ -127,3 +177,38 @@ def test_kernels_and_weights_bit_identical_at_both_vector_widths(tmp_path):
     log_likelihood = results[0][8 * 3001:9 * 3001]
     assert np.isfinite(log_likelihood).sum() > 100 and np.isfinite(results[0][-2:]).all()
     np.testing.assert_array_equal(results[0], results[1])
+
+
+def _worker_settings() -> tuple[str | None, int]:
+    """A worker process's spin count and numba's thread count."""
+    import numba
+
+    return os.environ.get("GOMP_SPINCOUNT"), numba.config.NUMBA_NUM_THREADS
+
+
+@pytest.fixture
+def unset_environment(monkeypatch):
+    """This process without the variables coopnav sets, as in a program that imported it."""
+    for name in ("GOMP_SPINCOUNT", "OMP_WAIT_POLICY", "NUMBA_CPU_FEATURES", OWN_FEATURES):
+        monkeypatch.delenv(name, raising=False)
+
+
+def test_pool_workers_start_with_the_settings_and_one_numba_thread(unset_environment):
+    with worker_session(Backend(workers=2), tasks=1) as backend:
+        assert backend.pool.submit(_worker_settings).result() == (SPIN_COUNT, 1)
+
+
+def test_dask_workers_start_with_the_settings_and_one_numba_thread(unset_environment):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            worker_session(Backend(scheduler=cluster.scheduler_address)) as backend:
+        assert list(backend.client.run(_worker_settings).values()) == [(SPIN_COUNT, 1)]
+
+
+def test_a_local_cluster_gets_the_settings_and_one_numba_thread(unset_environment):
+    expected = {"GOMP_SPINCOUNT": SPIN_COUNT, "NUMBA_NUM_THREADS": "1"}
+    if "+avx512f" in llvm_host_features().split(","):
+        expected["NUMBA_CPU_FEATURES"] = expected[OWN_FEATURES] = (
+            f"{llvm_host_features()},-prefer-256-bit")
+    assert worker_environ() == expected

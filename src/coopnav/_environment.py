@@ -1,12 +1,16 @@
 """Settings of numba and its OpenMP threads that must be made before either starts.
 
-Importing this module applies them to ``os.environ``; :mod:`coopnav` imports it before
-anything that imports numba. Each leaves alone what the user has set.
+Importing coopnav sets none of them: they would change any other numba or OpenMP code in
+the user's process. coopnav's own entry points make them in their processes before numba is
+imported: the command line (:func:`apply`) and its Monte Carlo workers (:func:`start_worker`,
+:func:`worker_environ`). Each leaves alone what the user has set. This module imports
+nothing that imports numba, nor does ``import coopnav``, so an entry point can come first.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable, Mapping, MutableMapping
 
 #: libgomp's spin count before an idle thread sleeps (its default: 300,000 spins).
@@ -89,5 +93,44 @@ def llvm_host_features() -> str:
         return ""
 
 
-set_thread_wait(os.environ)
-set_vector_width(os.environ, llvm_host_features)
+
+def apply() -> bool:
+    """Make :func:`set_thread_wait`'s and :func:`set_vector_width`'s settings in this
+    process's environment, where its children inherit them; True if made.
+
+    Nothing is set once numba is imported: numba would keep the target it started with while
+    the environment (and a benchmark's record of it) told another.
+    """
+    if "numba" in sys.modules:
+        return False
+    set_thread_wait(os.environ)
+    set_vector_width(os.environ, llvm_host_features)
+    return True
+
+
+def start_worker() -> None:
+    """Start a Monte Carlo worker process: :func:`apply`'s settings and one numba thread, as
+    the workers share the cores already.
+
+    A pool's processes run it first, a Dask worker before its trials. ``NUMBA_NUM_THREADS``
+    is set only while numba is not imported yet: once it is, numba rereads the variable at
+    every compilation and refuses a value other than the one its thread pool started with, so
+    a later change fails every cold compile; the thread count is then set by
+    ``numba.set_num_threads`` (for the calling thread).
+    """
+    if apply():
+        os.environ["NUMBA_NUM_THREADS"] = "1"
+    import numba
+
+    numba.set_num_threads(1)
+
+
+def worker_environ() -> dict[str, str]:
+    """The variables to give the processes of a local Dask cluster, which start before any of
+    coopnav's code runs in them: :func:`apply`'s settings for this host (those this
+    process's environment lacks) and ``NUMBA_NUM_THREADS=1``."""
+    environ = dict(os.environ)
+    set_thread_wait(environ)
+    set_vector_width(environ, llvm_host_features)
+    added = {name: value for name, value in environ.items() if os.environ.get(name) != value}
+    return {**added, "NUMBA_NUM_THREADS": "1"}

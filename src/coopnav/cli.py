@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
 import typer
 
+from coopnav import _environment
 from coopnav.errors import CoopnavError
 
 if TYPE_CHECKING:
@@ -33,6 +34,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 def _main(
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks of user errors.")] = False,
 ) -> None:
+    # Before any command imports numba; its Monte Carlo workers inherit the settings.
+    _environment.apply()
     _state["debug"] = debug
 
 

@@ -8,8 +8,8 @@ from pathlib import Path
 SCRIPT = """
 import numba
 import numpy as np
-from coopnav.montecarlo._trial import limit_numba_threads
-limit_numba_threads()
+from coopnav._environment import start_worker
+start_worker()
 from coopnav.maps._interp import BILINEAR, interpolate_points
 values = np.arange(16.0).reshape(4, 4)
 out = np.empty(3)

@@ -14,8 +14,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from coopnav import _environment
 from coopnav.errors import CoopnavError
-from coopnav.montecarlo._trial import TrialTask, limit_numba_threads, run_trial_row
+from coopnav.montecarlo._trial import TrialTask, run_trial_row
 
 #: Most local worker processes: a bound that keeps a typo from forking thousands.
 MAX_WORKERS = 1024
@@ -76,9 +77,10 @@ def _pool_rows(tasks: Sequence[TrialTask], backend: Backend) -> Iterator[dict[st
 
 def _open_pool(workers: int) -> ProcessPoolExecutor:
     # 'spawn': a forked child would inherit numba's thread pool and locks from this process.
+    # The initializer's module imports no numba, so it runs before numba starts.
     return ProcessPoolExecutor(max_workers=workers,
                                mp_context=multiprocessing.get_context("spawn"),
-                               initializer=limit_numba_threads)
+                               initializer=_environment.start_worker)
 
 
 @contextmanager
@@ -122,12 +124,16 @@ def _connect(backend: Backend) -> tuple[Any, Any]:
     if backend.scheduler is not None:
         _check_address(backend.scheduler)
         try:
-            return Client(backend.scheduler, timeout="30s"), None
+            client = Client(backend.scheduler, timeout="30s")
         except OSError as err:
             raise CoopnavError(f"--scheduler {backend.scheduler}: cannot connect ({err})") from None
+        # The function's module imports no numba: a worker that has not flown a trial yet
+        # gets the settings before numba starts.
+        client.run(_environment.start_worker)
+        return client, None
     cluster = LocalCluster(n_workers=backend.worker_count, threads_per_worker=1,
                            processes=True, dashboard_address=None,
-                           env={"NUMBA_NUM_THREADS": "1"})
+                           env=_environment.worker_environ())
     return Client(cluster), cluster
 
 

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import platform
-import sys
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -16,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from coopnav._environment import start_worker
 from coopnav.atomic import write_dataset
 from coopnav.config import Config, MapConfig
 from coopnav.errors import CoopnavError
@@ -57,20 +56,6 @@ def config_sha256(config: Config) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def limit_numba_threads() -> None:
-    """One numba thread in this worker: the pool's processes share the cores already.
-
-    ``NUMBA_NUM_THREADS`` is set only while numba is not imported yet: once it is, numba
-    rereads the variable at every compilation and refuses a value other than the one its
-    thread pool started with, so a later change fails every cold compile.
-    """
-    if "numba" not in sys.modules:
-        os.environ["NUMBA_NUM_THREADS"] = "1"
-    import numba
-
-    numba.set_num_threads(1)
-
-
 @lru_cache(maxsize=2)
 def _navigation_map(map_json: str) -> MagneticMap:
     return load_navigation_map(MapConfig.model_validate_json(map_json))
@@ -89,7 +74,7 @@ def run_trial_row(task: TrialTask, single_threaded: bool = False) -> dict[str, A
         The folder of ``timeseries_path`` is not there on this worker.
     """
     if single_threaded:
-        limit_numba_threads()
+        start_worker()
     row: dict[str, Any] = {
         "trial": task.trial,
         "seed_entropy": int(task.seed.entropy),  # type: ignore[arg-type]
