@@ -164,11 +164,25 @@ def test_a_message_to_a_partner_leaves_out_what_the_partner_has_filtered():
     assert saved > 0
 
 
-def test_bad_arguments():
-    with pytest.raises(CoopnavError, match=r"\[0, 1\)"):
-        CommsNetwork(paper_schedule(4), loss=1.0, rng=np.random.default_rng(0))
-    with pytest.raises(ValueError, match="Generator"):
-        CommsNetwork(paper_schedule(4), loss=0.1)
+@pytest.mark.parametrize("arguments, message", [
+    ({"loss": 1.0, "rng": np.random.default_rng(0)},
+     r"^CommsNetwork: loss 1\.0 is not a probability in \[0, 1\); give one below 1$"),
+    ({"loss": float("nan"), "rng": np.random.default_rng(0)}, r"^CommsNetwork: loss nan is not"),
+    ({"loss": 0.1}, r"^CommsNetwork: loss 0\.1 needs rng, a seeded numpy Generator "
+                    r"\(numpy\.random\.default_rng\(seed\)\)$"),
+    ({"silence_timeout_steps": 0}, r"^CommsNetwork: silence_timeout_steps 0 must be an integer "
+                                   r">= 1, or None for no timeout$"),
+    ({"losses": [(4, 10)]}, r"^CommsNetwork: losses: UAV 4 is not one of the group's 0\.\.3$"),
+    ({"losses": [(-1, 10)]}, r"^CommsNetwork: losses: UAV -1 is not one"),
+    ({"outages": [(0, 5, [0, 7])]},
+     r"^CommsNetwork: outages: UAV 7 is not one of the group's 0\.\.3$"),
+])
+def test_bad_arguments_are_user_errors_that_say_what_to_do(arguments, message):
+    with pytest.raises(CoopnavError, match=message):
+        CommsNetwork(paper_schedule(4), **arguments)
+
+
+def test_bad_calls():
     network = CommsNetwork(paper_schedule(4))
     with pytest.raises(ValueError, match="4 entries"):
         network.step(np.zeros(3, dtype=network._truth.dtype))

@@ -97,6 +97,12 @@ class CommsNetwork:
         Encode and decode every message and keep each UAV's decoded copies (slower; for
         verification and for estimators that read values from the stores).
 
+    Raises
+    ------
+    CoopnavError
+        ``loss`` is not in [0, 1) or comes without ``rng``, ``silence_timeout_steps`` is
+        below 1, or ``outages`` or ``losses`` name a UAV outside the group.
+
     Attributes
     ----------
     step_index
@@ -119,9 +125,14 @@ class CommsNetwork:
                  losses: Sequence[tuple[int, int]] = (),
                  silence_timeout_steps: int | None = None) -> None:
         if not 0.0 <= loss < 1.0:
-            raise CoopnavError(f"link loss must be in [0, 1), got {loss!r}")
+            raise CoopnavError(f"CommsNetwork: loss {loss!r} is not a probability in [0, 1); "
+                               "give one below 1")
         if loss > 0.0 and rng is None:
-            raise ValueError("link loss needs a seeded numpy Generator (rng)")
+            raise CoopnavError(f"CommsNetwork: loss {loss!r} needs rng, a seeded numpy "
+                               "Generator (numpy.random.default_rng(seed))")
+        if silence_timeout_steps is not None and silence_timeout_steps < 1:
+            raise CoopnavError(f"CommsNetwork: silence_timeout_steps {silence_timeout_steps!r} "
+                               "must be an integer >= 1, or None for no timeout")
         self.schedule = schedule
         self.n = schedule.n
         self.loss = float(loss)
@@ -130,13 +141,11 @@ class CommsNetwork:
         self._outages: list[tuple[int, int, NDArray[np.bool_]]] = []
         for first, stop, uavs in outages:
             cut = np.zeros(self.n, dtype=bool)
-            cut[list(uavs)] = True
+            cut[[self._uav(uav, "outages") for uav in uavs]] = True
             self._outages.append((int(first), int(stop), cut))
         self._lost_from = np.full(self.n, np.iinfo(np.int64).max, dtype=np.int64)
         for uav, first in losses:
-            self._lost_from[uav] = first
-        if silence_timeout_steps is not None and silence_timeout_steps < 1:
-            raise ValueError(f"silence_timeout_steps must be >= 1, got {silence_timeout_steps}")
+            self._lost_from[self._uav(uav, "losses")] = first
         self._timeout = silence_timeout_steps
         self.declared_lost = np.full((self.n, self.n), -1, dtype=np.int64)
         self.step_index = 0
@@ -161,6 +170,19 @@ class CommsNetwork:
         # payloads) and bitmask: the stores of a group usually hold the same packets.
         self._reads: dict[tuple[int, int, bytes], NDArray[np.void]] = {}
         self._allocate(_INITIAL_WINDOW)
+
+    def _uav(self, uav: int, where: str) -> int:
+        """``uav`` checked to be one of the group's.
+
+        Raises
+        ------
+        CoopnavError
+            It is not.
+        """
+        if not 0 <= uav < self.n:
+            raise CoopnavError(f"CommsNetwork: {where}: UAV {uav} is not one of the group's "
+                               f"0..{self.n - 1}")
+        return int(uav)
 
     def _allocate(self, window: int) -> None:
         self._steps = np.full(window, -1, dtype=np.int64)
