@@ -101,6 +101,11 @@ def test_per_vehicle_filters_of_the_lost_uav_stop(nav_map):
     assert (np.diff(survivors, axis=0) >= 0).all() and survivors[-1].min() > survivors[0].max()
     assert np.isfinite(record.estimate).all()
     assert summarize(record)["uavs_lost"] == 1
+    # Its filter reports no ESS once it is lost; before, it had one.
+    lost = record.radio_step_k * record.dt_s >= LOST_AT_S
+    assert np.isnan(record.ess[lost, LOST]).all()
+    assert np.isfinite(record.ess[~lost, LOST][-5:]).all()
+    assert np.isfinite(np.delete(record.ess, LOST, axis=1)[lost]).all()
 
 
 @pytest.mark.parametrize(("overrides", "fragment"), [

@@ -222,10 +222,12 @@ class CooperativeEstimator:
         return np.asarray(self._pf[self.tracked].particles)
 
     def ess(self) -> NDArray[np.float64]:
-        """Effective sample size of every UAV's particle filter (NaN where none runs)."""
+        """Effective sample size of every UAV's particle filter (NaN where none runs, a lost
+        UAV's included)."""
         out = np.full(self.n, np.nan)
         for i, pf in self._pf.items():
-            out[i] = pf.ess
+            if not self._down[i]:
+                out[i] = pf.ess
         return out
 
     def events(self) -> list[tuple[int, float, str]]:
