@@ -268,8 +268,11 @@ def test_ranges_and_partners_follow_the_schedule_with_the_configured_noise(nav_m
     config = config_of("sensors.sigma_range_m=2", "sensors.per_uav.3.sigma_range_m=6", n=5,
                        duration_s=300.0)
     record = run_trial(config, 3, nav_map)
-    table = record.schedule.partner_table()
     phases = np.arange(record.partner.shape[0]) % record.schedule.period
+    table = np.full((record.schedule.period, record.schedule.n), -1)
+    for phase, matching in enumerate(record.schedule.matchings):
+        for i, j in matching:
+            table[phase, i], table[phase, j] = j, i
     np.testing.assert_array_equal(record.partner, table[phases])
     np.testing.assert_array_equal(record.radio_step_k, 2 * np.arange(1, len(phases) + 1))
     truth = record.truth[record.radio_step_k]

@@ -5,8 +5,14 @@ from __future__ import annotations
 import hypothesis.strategies as st
 from hypothesis import assume
 
-from coopnav.comms import Schedule
+from coopnav.comms import PacketStore, Schedule
 from coopnav.errors import CoopnavError
+
+
+def is_complete(store: PacketStore, step: int) -> bool:
+    """Whether ``store``'s packet of step ``step`` holds the entries of every UAV its UAV
+    counts in the group."""
+    return bool(store.holds(step)[store.network.members(store.uav)].all())
 
 
 def brute_rounds(schedule: Schedule, phase: int) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hypothesis.strategies as st
 import numpy as np
 import pytest
-from comms_helpers import ReferenceStores, schedules
+from comms_helpers import ReferenceStores, is_complete, schedules
 from hypothesis import given, settings
 
 from coopnav.comms import (
@@ -67,7 +67,7 @@ def check_against_reference(network, reference, sent):
                 assert store.entries(k).tobytes() == sent[k][held].tobytes(), (i, k)
             else:
                 assert k <= reference.ready[i] or not reference.holds(i, k), (i, k)
-        assert store.is_complete(network.newest_complete[i]) or network.newest_complete[i] < 0
+        assert is_complete(store, network.newest_complete[i]) or network.newest_complete[i] < 0
 
 
 @settings(max_examples=60, deadline=None)
@@ -158,7 +158,7 @@ def test_a_message_to_a_partner_leaves_out_what_the_partner_has_filtered():
                 filtered = network.ready_through[to]
                 assert {k for k, _ in everything} - {k for k, _ in packets} <= set(
                     range(filtered + 1))
-                assert all(network.store(to).is_complete(k) for k, _ in everything
+                assert all(is_complete(network.store(to), k) for k, _ in everything
                            if k not in dict(packets) and network.store(to).holds(k).any())
                 saved += len(everything) - len(packets)
     assert saved > 0

@@ -14,7 +14,6 @@ from coopnav.comms import (
     PACKET_HEADER_BYTES,
     decode_message,
     encode_message,
-    message_bytes,
 )
 
 floats32 = st.floats(width=32, allow_nan=True, allow_infinity=True)
@@ -51,9 +50,9 @@ def test_decoding_returns_what_was_encoded(sender, sent):
 @given(sent=packets())
 def test_counted_size_is_the_encoded_length(sent):
     counts = np.array([len(e) for _, e in sent] or [0])
-    assert message_bytes(counts) == len(encode_message(0, sent))
-    assert message_bytes(counts) == (MESSAGE_HEADER_BYTES + PACKET_HEADER_BYTES
-                                     * sum(c > 0 for c in counts) + ENTRY_BYTES * counts.sum())
+    assert len(encode_message(0, sent)) == (MESSAGE_HEADER_BYTES + PACKET_HEADER_BYTES
+                                            * sum(c > 0 for c in counts)
+                                            + ENTRY_BYTES * counts.sum())
 
 
 def test_a_truncated_message_is_refused():

@@ -6,13 +6,11 @@ import itertools
 import math
 
 import hypothesis.strategies as st
-import numpy as np
 import pytest
 from comms_helpers import schedules
 from hypothesis import given
 
 from coopnav.comms import (
-    IDLE,
     SCHEDULE_NAMES,
     Schedule,
     custom_schedule,
@@ -59,19 +57,11 @@ def test_a_uav_twice_in_a_step_is_named_with_the_first_bad_step(n, data):
 
 
 @given(schedules())
-def test_partner_table_and_cycle_agree_with_the_matchings(schedule):
-    table = schedule.partner_table()
-    assert table.shape == (schedule.period, schedule.n)
+def test_the_cycle_repeats_the_matchings_with_sorted_pairs(schedule):
     for step in range(3 * schedule.period):
-        phase = step % schedule.period
-        assert schedule.matching(step) == schedule.matchings[phase]
-        expected = np.full(schedule.n, IDLE)
-        for i, j in schedule.matching(step):
-            assert i < j
-            expected[i], expected[j] = j, i
-        np.testing.assert_array_equal(table[phase], expected)
-    with pytest.raises(ValueError, match="read-only"):
-        table[0, 0] = 0
+        matching = schedule.matching(step)
+        assert matching == schedule.matchings[step % schedule.period]
+        assert all(i < j for i, j in matching) and list(matching) == sorted(matching)
 
 
 def test_pairs_are_normalised_and_the_schedule_is_immutable():

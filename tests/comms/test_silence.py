@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from comms_helpers import is_complete
 
 from coopnav.comms import CommsNetwork, make_schedule
 
@@ -65,7 +66,7 @@ def test_a_lost_uav_is_left_out_by_every_store_after_the_timeout(n, lost, at):
         assert complete[-1, uav] >= len(complete) - 1 - TIMEOUT  # ... and then they do again
         store = network.store(uav)
         newest = int(complete[-1, uav])
-        assert store.is_complete(newest) and not store.holds(newest)[lost]
+        assert is_complete(store, newest) and not store.holds(newest)[lost]
 
 
 def test_without_a_timeout_a_lost_uav_stalls_every_packet():

@@ -26,7 +26,6 @@ from coopnav.comms._payload import (
     PACKET_HEADER_BYTES,
     decode_message,
     encode_message,
-    message_bytes,
 )
 from coopnav.comms._propagation import (
     rounds_by_phase,
@@ -60,7 +59,6 @@ __all__ = [
     "knodel_schedule",
     "make_entries",
     "make_schedule",
-    "message_bytes",
     "paper_bound",
     "paper_matchings",
     "paper_schedule",

@@ -429,10 +429,6 @@ class PacketStore:
             return np.zeros(self.network.n, dtype=bool)
         return self.network._held_mask(slot, self.uav)
 
-    def is_complete(self, step: int) -> bool:
-        """Whether packet D_step holds the entries of every UAV this one counts in the group."""
-        return bool(self.holds(step)[self.network.members(self.uav)].all())
-
     def entries(self, step: int) -> NDArray[np.void]:
         """The held entries of step ``step`` (:data:`ENTRY_DTYPE`, by UAV, read-only),
         possibly none.

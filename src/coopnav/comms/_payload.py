@@ -75,14 +75,3 @@ def decode_message(data: bytes) -> tuple[int, list[Packet]]:
     if offset != len(data):
         raise ValueError(f"message of {len(data)} bytes holds {offset} bytes of packets")
     return int(header["sender"]), packets
-
-
-def message_bytes(entry_counts: NDArray[np.integer]) -> NDArray[np.int64]:
-    """Encoded size (bytes) of messages from their entry counts per packet.
-
-    ``entry_counts`` has shape ``(packets, ...)``; the result drops the first axis. It equals
-    ``len(encode_message(...))`` for the same contents (tested).
-    """
-    counts = np.asarray(entry_counts, dtype=np.int64)
-    return (MESSAGE_HEADER_BYTES + PACKET_HEADER_BYTES * (counts > 0).sum(axis=0)
-            + ENTRY_BYTES * counts.sum(axis=0))

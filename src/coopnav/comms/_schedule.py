@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -54,7 +54,6 @@ class Schedule:
     name: str = "custom"
     construction: str = "given matchings"
     full_exchange: bool = False
-    _partners: NDArray[np.int64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.n, int | np.integer) or self.n < 1:
@@ -66,15 +65,12 @@ class Schedule:
         if not matchings:
             raise CoopnavError(f"{where}a schedule needs at least one step")
         object.__setattr__(self, "matchings", matchings)
-        partners = np.full((len(matchings), self.n), IDLE, dtype=np.int64)
         for step, matching in enumerate(matchings):
-            for i, j in matching:
-                for uav, other in ((i, j), (j, i)):
-                    if partners[step, uav] != IDLE:
-                        raise CoopnavError(f"{where}step {step}: UAV {uav} appears in two pairs")
-                    partners[step, uav] = other
-        partners.setflags(write=False)
-        object.__setattr__(self, "_partners", partners)
+            paired: set[int] = set()
+            for uav in (uav for pair in matching for uav in pair):
+                if uav in paired:
+                    raise CoopnavError(f"{where}step {step}: UAV {uav} appears in two pairs")
+                paired.add(uav)
         unreached = _first_unreached(self.n, self.measured_pairs)
         if unreached is not None:
             raise CoopnavError(
@@ -89,11 +85,6 @@ class Schedule:
     def matching(self, step: int) -> Matching:
         """The pairs that communicate and range at step ``step`` (any integer >= 0)."""
         return self.matchings[step % self.period]
-
-    def partner_table(self) -> NDArray[np.int64]:
-        """Partners as a read-only array ``(period, n)``: entry ``[s, i]`` is the partner of
-        UAV ``i`` at phase ``s``, or :data:`IDLE` (-1)."""
-        return self._partners
 
     @cached_property
     def pair_index(self) -> tuple[tuple[NDArray[np.intp], NDArray[np.intp]], ...]:

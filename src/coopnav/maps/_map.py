@@ -136,13 +136,6 @@ class MagneticMap:
         """Fraction of grid nodes that are NaN holes."""
         return float(np.isnan(self.anomaly_nt).mean())
 
-    def contains(self, x_m: ArrayLike, y_m: ArrayLike) -> NDArray[np.bool_]:
-        """Whether points lie inside the grid (edges included)."""
-        x = np.asarray(x_m, dtype=float)
-        y = np.asarray(y_m, dtype=float)
-        x0, x1, y0, y1 = self.extent_m
-        return np.asarray((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1))
-
     # -- sampling ----------------------------------------------------------------------------
 
     def kernel_grid(self, dtype: type[np.floating[Any]] = np.float64) -> KernelGrid:
