@@ -54,34 +54,25 @@ def test_block_normals_are_the_streams_draws_bit_for_bit(first, size):
         np.testing.assert_array_equal(block, expected)
 
 
-def test_block_normals_take_every_path_of_the_draw():
-    """Over 200,000 draws every path of the block's draws occurs: the first try, the
-    vectorized wedge test accepting it, the second try after the wedge rejects the first, and
-    what is left to the full draw (the tail, a second try rejected); the block equals the
-    stream throughout."""
+def test_block_normals_take_both_paths_of_the_draw():
+    """Over 200,000 draws the block's draws are the stream's, whether the first try is
+    accepted in the vectorized loop (about 97.2 %) or the full draw is taken (the wedge test,
+    a second try, the tail)."""
     size = 200_000
     block = np.empty(size)
     _vector_math.block_normals(KEY, 0, 1, 0, block)
     np.testing.assert_array_equal(block, [_vector_math.normal_draw(KEY, q) for q in range(size)])
-    paths = {"first": 0, "wedge": 0, "second": 0, "tail": 0, "left": 0}
+    rejected = 0
+    tail = 0
     for q in range(size):
         base = np.uint64(q) * np.uint64(_vector_math.DRAW_STRIDE)
         bits = np.uint64(_vector_math._bits(KEY, base, 0))
-        z, layer, _, accepted = _vector_math._ziggurat_try(bits)
-        if accepted:
-            paths["first"] += 1
-            continue
-        value = _vector_math._wedge_or_second_try(KEY, base)
-        if np.isnan(value):
-            paths["tail" if layer == 0 else "left"] += 1
-        else:
-            assert value == block[q]
-            paths["wedge" if abs(value) == z else "second"] += 1
-    assert all(count > 0 for count in paths.values()), paths
-    # About 2.8 % of first tries fail (the mean of 1 - x_{i+1} / x_i), and the full draw is
-    # left about one draw in a thousand.
-    assert 0.02 < 1 - paths["first"] / size < 0.035
-    assert paths["tail"] + paths["left"] < 0.002 * size
+        _, layer, _, accepted = _vector_math._ziggurat_try(bits)
+        rejected += not accepted
+        tail += (not accepted) and layer == 0
+    # About 2.8 % of first tries fail (the mean of 1 - x_{i+1} / x_i), a few in the tail.
+    assert 0.02 < rejected / size < 0.035
+    assert 0 < tail < 0.002 * size
 
 
 def test_ziggurat_layers_have_equal_areas():

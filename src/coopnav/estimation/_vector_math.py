@@ -14,8 +14,8 @@ and the numbers do not depend on which thread computes which particle.
 :mod:`coopnav.estimation.reference` draws the same stream in NumPy.
 
 Blocks of draws run in loops the compiler vectorizes: the ziggurat's first try, which 97.2 %
-of draws accept (the mean of ``x_{i+1} / x_i``), for a whole block, then the full draw for
-the rest; and sine and cosine by Cody and Waite's reduction and Cephes' polynomials (Moshier,
+of draws accept (the mean of ``x_{i+1} / x_i``), for a whole block, then the full scalar draw
+for the rest; and sine and cosine by Cody and Waite's reduction and Cephes' polynomials (Moshier,
 1989, "Methods and programs for mathematical functions", the library's ``sin.c``), within an
 ulp of the C library's (a call of which a loop cannot vectorize).
 """
@@ -61,12 +61,6 @@ LN2_LOW = 1.42860682030941723212e-6
 EXP_P = (1.26177193074810590878e-4, 3.02994407707441961300e-2, 9.99999999999999999910e-1)
 EXP_Q = (3.00198505138664455042e-6, 2.52448340349684104192e-3, 2.27265548208155028766e-1,
          2.00000000000000000009e0)
-#: ``2**-k`` for the wedge test's ``exp(-z^2 / 2)``, ``z < x_0 = 3.71``: ``k <= 10``.
-POWERS_OF_HALF = 0.5 ** np.arange(11.0)
-#: Relative margin of the vectorized wedge test: only a test this close is left to the
-#: library's ``exp``.
-SQUEEZE_MARGIN = 2.0**-40
-
 #: pi / 2 in three parts (Cephes' ``DP1`` to ``DP3`` of pi / 4, doubled), the first two of 23
 #: and 21 bits: ``n`` times them is exact for ``|n| < 2**30``.
 PIO2_HIGH = 1.570796251296997070312
@@ -163,34 +157,6 @@ def exp_reduced(x):
 
 
 @numba.njit(inline="always", cache=True)
-def _exp_squeeze(x):
-    """``exp(x)`` for ``-7 <= x <= 0`` within two ulps: :func:`exp_reduced`, the power of two
-    from :data:`POWERS_OF_HALF`."""
-    fraction, n = exp_reduced(x)
-    return fraction * POWERS_OF_HALF[np.uint64(-n)]
-
-
-@numba.njit(inline="always", cache=True)
-def _wedge_or_second_try(key, base):
-    """What :func:`normal_draw` returns for a draw whose first try failed the rectangle test,
-    when it is decided by the wedge test or the second try; NaN otherwise (the tail, a second
-    failed try, or a wedge test too close to call by :func:`_exp_squeeze`). Branch-free."""
-    z, layer, negative, _ = _ziggurat_try(_bits(key, base, 0))
-    low = ZIGGURAT_F[layer]
-    y = low + _open_unit(key, base, 1) * (ZIGGURAT_F[layer + np.uint64(1)] - low)
-    density = _exp_squeeze(-0.5 * z * z)
-    # The squeeze's error is under 3 ulps of the library's exp, well within the margin, so a
-    # decided test is the library's test.
-    inside = y < density * (1.0 - SQUEEZE_MARGIN)
-    outside = y > density * (1.0 + SQUEEZE_MARGIN)
-    z2, _, negative2, accepted2 = _ziggurat_try(_bits(key, base, 2))
-    first_value = -z if negative else z
-    second_value = -z2 if negative2 else z2
-    value = first_value if inside else (second_value if (outside and accepted2) else math.nan)
-    return value if layer != np.uint64(0) else math.nan
-
-
-@numba.njit(inline="always", cache=True)
 def block_normals(key, first, rows, row, out):
     """Fill ``out`` ``(B,)`` with draw ``(first + q) rows + row`` of the stream ``key``, for
     ``q < B``: :func:`normal_draw`'s numbers, its first try vectorized."""
@@ -204,24 +170,11 @@ def block_normals(key, first, rows, row, out):
         z, _, negative, accepted = _ziggurat_try(mix64(state))
         state += step
         z = -z if negative else z
-        # NaN marks a rejected first try, for the loops below.
+        # NaN marks a rejected first try, for the full draw below.
         out[q] = z if accepted else math.nan
-    # The rejected ones listed first: a scan with the full draw inlined in it ran slower.
-    rejected = np.empty(out.size, dtype=np.int64)
-    count = 0
     for q in range(out.size):
         if math.isnan(out[q]):
-            rejected[count] = q
-            count += 1
-    # Their wedge tests and second tries, vectorized; NaN where the draw needs more.
-    values = np.empty(count)
-    for k in range(count):
-        draw = np.uint64((first + rejected[k]) * rows + row)
-        values[k] = _wedge_or_second_try(key, draw * np.uint64(DRAW_STRIDE))
-    for k in range(count):
-        q = rejected[k]
-        out[q] = values[k] if not math.isnan(values[k]) else normal_draw(
-            key, (first + q) * rows + row)
+            out[q] = normal_draw(key, (first + q) * rows + row)
 
 
 @numba.njit(inline="always", cache=True)
