@@ -1,6 +1,8 @@
-"""`coopnav bench`: the quick suite's JSON as CI reads it, and the pure helpers behind it.
+"""`coopnav bench`: the quick suite's JSON as CI reads it, the pure helpers behind it, and
+the kernels it measures against their references on its own inputs.
 
-No test asserts a timing: the figures only have to be there, positive and finite.
+No test asserts a timing or a ratio of timings: the figures only have to be there, positive
+and finite, and add up where they should.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from coopnav.bench import (
     QUICK,
     TARGETS,
     Target,
+    _timing,
     best_of,
     best_of_one_thread,
     format_table,
@@ -35,12 +38,18 @@ from coopnav.bench import (
     peak_rss_mb,
 )
 from coopnav.bench._breakdown import HOUR_S, timed_calls
+from coopnav.bench._cases import WeightInputs, interpolation_points, scipy_bilinear
 from coopnav.bench._gather import gather_sum, node_indices
 from coopnav.bench._loaded import competitors, last_core
 from coopnav.bench._machine import cpu_model
 from coopnav.bench._run import floor_ratios
-from coopnav.bench._scene import PAPER
+from coopnav.bench._scene import PAPER, SEED, GroupScene
 from coopnav.errors import CoopnavError
+from coopnav.estimation._weight_grid import weight_grid
+from coopnav.maps._interp import BILINEAR, interpolate_points
+
+#: Relative tolerance of the compiled weight kernel against its NumPy reference.
+KERNEL_RTOL = 1e-9
 
 #: The figures issue 7 names, plus the extra ones of the brief.
 FIGURES = (
@@ -93,11 +102,35 @@ def test_quick_json_describes_the_machine(quick_run):
     assert not machine["numba_threading_layer"].startswith("not started")
 
 
-def test_quick_kernel_matches_the_reference(quick_run):
+def test_quick_json_records_how_far_the_kernels_are_from_their_references(quick_run):
     data, _ = quick_run
-    assert 0 <= data["kernel_max_abs_difference"] < 1e-6
-    assert 0 <= data["interp_max_abs_difference_nt"] < 1e-6
+    for key in ("kernel_max_abs_difference", "kernel_float32_max_abs_difference",
+                "interp_max_abs_difference_nt"):
+        assert math.isfinite(data[key]) and data[key] >= 0, key
     assert data["mc_metrics_identical"] is True
+
+
+def test_the_weight_kernel_measured_matches_its_numpy_reference():
+    # The bench's own inputs and call, fewer particles: the kernel it times gives the
+    # reference's numbers.
+    scene = GroupScene.on_default_map(16)
+    inputs = WeightInputs.about_uav_0(scene, 2000, np.random.default_rng(SEED))
+    grid = weight_grid(scene.magnetic_map, np.float64)
+    out = np.empty(2000)
+    inputs.weigh(grid, out)()
+    expected = inputs.numpy_reference(grid)
+    assert np.isfinite(expected).all()
+    np.testing.assert_allclose(out, expected, rtol=KERNEL_RTOL)
+
+
+def test_the_interpolation_measured_matches_scipy():
+    scene = GroupScene.on_default_map(16)
+    xs, ys = interpolation_points(scene, 20_000, np.random.default_rng(SEED))
+    grid = scene.magnetic_map.kernel_grid(np.float64)
+    out = np.empty(xs.size)
+    interpolate_points(grid.values, grid.x0_m, grid.y0_m, grid.inv_dx, grid.inv_dy, xs, ys,
+                       BILINEAR, False, out)
+    np.testing.assert_allclose(out, scipy_bilinear(grid, xs, ys), rtol=0, atol=1e-9)
 
 
 def test_quick_run_records_its_settings_and_is_not_judged(quick_run):
@@ -144,8 +177,11 @@ def test_quick_breakdown_parts_and_rest_add_up_to_the_flight(quick_run):
     assert settings["duration_s"] == QUICK.breakdown_duration_s
     assert settings["mode"] == "per-vehicle" and settings["uavs"] == 16
     parts = ("propagate", "weigh", "normalize", "ekf")
-    total = sum(data[f"breakdown_{part}_s_per_h"] for part in parts)
-    assert total + data["breakdown_rest_s_per_h"] == pytest.approx(
+    assert set(settings["calls"]) == set(parts)
+    totals = {part: data[f"breakdown_{part}_s_per_h"] for part in parts}
+    # The timed calls lie within the flight, one at a time: the rest is what is left.
+    assert min(totals.values()) >= 0 and data["breakdown_rest_s_per_h"] >= 0
+    assert sum(totals.values()) + data["breakdown_rest_s_per_h"] == pytest.approx(
         data["breakdown_wall_s_per_h"], rel=1e-9)
     calls = settings["calls"]
     # Every filter step propagates; a step with readings also weighs and normalizes once. The
@@ -157,11 +193,10 @@ def test_quick_breakdown_parts_and_rest_add_up_to_the_flight(quick_run):
     assert calls["normalize"] == calls["weigh"] <= calls["propagate"]
     assert 0.8 * steps <= calls["ekf"] <= 2 * steps
     for part in parts:
-        per_call_s = data[f"breakdown_{part}_median_us"] * 1e-6
-        # The median call, times the calls, against the part's total (scaled to the hour):
-        # the same order of magnitude.
-        scaled = per_call_s * calls[part] * HOUR_S / settings["duration_s"]
-        assert 0.2 < scaled / data[f"breakdown_{part}_s_per_h"] < 5.0, part
+        median_s = data[f"breakdown_{part}_median_us"] * 1e-6
+        # At least half of a part's calls last its median or longer, whatever the machine.
+        total_s = totals[part] * settings["duration_s"] / HOUR_S
+        assert 0 <= median_s * calls[part] / 2 <= total_s * (1 + 1e-9), part
 
 
 def _host() -> types.ModuleType:
@@ -249,17 +284,20 @@ def test_best_of_warms_up_then_returns_the_shortest_call():
         best_of(lambda: None, repeats=0)
 
 
-def test_best_of_goes_on_calling_until_the_budget_is_spent():
+def test_best_of_goes_on_calling_until_the_budget_is_spent(monkeypatch):
+    # A clock that each call moves by 1/8 s: the budget's end is exact, whatever the machine.
+    clock = {"now": 0.0}
+    monkeypatch.setattr(_timing, "time", types.SimpleNamespace(perf_counter=lambda: clock["now"]))
     calls = []
 
-    def wait() -> None:
+    def call() -> None:
         calls.append(1)
-        time.sleep(0.002)
+        clock["now"] += 0.125
 
-    best = best_of(wait, repeats=2, budget_s=0.05)
-    # The warm-up, then calls of at least 2 ms each until 50 ms are spent: at most 26.
-    assert 3 < len(calls) <= 27
-    assert best >= 0.002
+    best = best_of(call, repeats=2, budget_s=1.0)
+    # The warm-up, then calls until 1 s is spent: eight.
+    assert len(calls) == 9
+    assert best == 0.125
 
 
 def test_best_of_one_thread_restores_the_thread_count():

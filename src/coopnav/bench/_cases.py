@@ -43,8 +43,6 @@ from coopnav.maps._interp import BILINEAR, interpolate_points
 
 #: The likelihood the weight kernel is measured with (the paper's).
 GAUSSIAN = LIKELIHOODS["gaussian"]
-#: Relative tolerance of the compiled weight kernel against the NumPy reference.
-KERNEL_RTOL = 1e-9
 #: Per-axis spread of the interpolation points about each UAV, m (a few filter clouds wide).
 INTERP_SIGMA_M = 300.0
 #: Initial heading spread of the measured filter, rad (about half a degree).
@@ -59,13 +57,13 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
     ``M`` particles about UAV 0 of a group of ``N`` on the default map, readings of the true
     positions with the paper's noise. Figures: likelihood terms (particle-UAV pairs) per
     second of the kernel (all threads, one thread, float32 grid) and of the reference, the
-    speed-up, and the largest difference of the two results; and the rate of the kernel's map
-    reads alone (:mod:`coopnav.bench._gather`, the same nodes) and the kernel's rate as a
-    share of it.
+    speed-up, and the largest difference of the two results (a record: tests/test_bench.py
+    checks that they agree); and the rate of the kernel's map reads alone
+    (:mod:`coopnav.bench._gather`, the same nodes) and the kernel's rate as a share of it.
     """
     m, n = settings.kernel_particles, settings.kernel_uavs
     scene = GroupScene.on_default_map(n)
-    inputs = _WeightInputs.about_uav_0(scene, m, np.random.default_rng(SEED))
+    inputs = WeightInputs.about_uav_0(scene, m, np.random.default_rng(SEED))
     out = np.empty(m)
 
     def compiled(grid: WeightGrid) -> Callable[[], None]:
@@ -75,15 +73,12 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
     grid64 = weight_grid(scene.magnetic_map, np.float64)
 
     def numpy_reference() -> NDArray[np.float64]:
-        expected = np.empty(m)
-        reference.log_likelihood(GAUSSIAN.cost, 1.0, *inputs, *grid64.kernel_args(), expected)
-        return expected
+        return inputs.numpy_reference(grid64)
 
     grid32 = weight_grid(scene.magnetic_map, np.float32)
     repeats, budget = settings.kernel_repeats, settings.kernel_budget_s
     kernel_s = best_of(compiled(grid64), repeats, budget)
     expected = numpy_reference()
-    np.testing.assert_allclose(out, expected, rtol=KERNEL_RTOL)
     difference = _max_abs_difference(out, expected)
     numpy_s = best_of(numpy_reference, repeats, budget)
     log(f"  kernel {m * n / kernel_s:.3g} updates/s, NumPy {m * n / numpy_s:.3g}")
@@ -106,7 +101,7 @@ def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
         "kernel_float32_updates_per_s": m * n / float32_s,
         "kernel_float32_max_abs_difference": float32_difference,
         "kernel_settings": {"particles": m, "uavs": n, "repeats": repeats, "budget_s": budget,
-                            "cloud_sigma_xy_m": CLOUD_SIGMA_XY_M, "rtol": KERNEL_RTOL},
+                            "cloud_sigma_xy_m": CLOUD_SIGMA_XY_M},
     }
 
 
@@ -115,15 +110,12 @@ def map_interpolation(settings: BenchSettings, log: Log) -> dict[str, Any]:
     :func:`scipy.ndimage.map_coordinates` on the same points (clusters about a group's UAVs).
 
     Figures: points per second (all threads, one thread, float32 grid; scipy on the float64
-    grid), the speed-up and the largest difference from scipy, nT.
+    grid), the speed-up and the largest difference from scipy, nT (a record:
+    tests/test_bench.py checks that they agree).
     """
     scene = GroupScene.on_default_map(settings.kernel_uavs)
-    rng = np.random.default_rng(SEED)
     count = settings.interp_points
-    which = rng.integers(0, scene.n_uavs, count)
-    centres = scene.origin_xy_m + scene.rel_xy_m[which]
-    xs = centres[:, 0] + INTERP_SIGMA_M * rng.standard_normal(count)
-    ys = centres[:, 1] + INTERP_SIGMA_M * rng.standard_normal(count)
+    xs, ys = interpolation_points(scene, count, np.random.default_rng(SEED))
     out = np.empty(count)
 
     def compiled(grid: KernelGrid) -> Callable[[], None]:
@@ -131,10 +123,9 @@ def map_interpolation(settings: BenchSettings, log: Log) -> dict[str, Any]:
                                           grid.inv_dy, xs, ys, BILINEAR, False, out)
 
     grid64 = scene.magnetic_map.kernel_grid(np.float64)
-    index = np.vstack([(ys - grid64.y0_m) * grid64.inv_dy, (xs - grid64.x0_m) * grid64.inv_dx])
 
     def scipy_reference() -> NDArray[np.float64]:
-        return np.asarray(ndimage.map_coordinates(grid64.values, index, order=1, mode="nearest"))
+        return scipy_bilinear(grid64, xs, ys)
 
     repeats, budget = settings.kernel_repeats, settings.kernel_budget_s
     kernel_s = best_of(compiled(grid64), repeats, budget)
@@ -153,6 +144,24 @@ def map_interpolation(settings: BenchSettings, log: Log) -> dict[str, Any]:
         "interp_settings": {"points": count, "repeats": repeats, "budget_s": budget,
                             "sigma_m": INTERP_SIGMA_M},
     }
+
+
+def interpolation_points(scene: GroupScene, count: int, rng: np.random.Generator
+                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``count`` points ``(x, y)`` in clusters of :data:`INTERP_SIGMA_M` about the UAVs of
+    ``scene``, m."""
+    which = rng.integers(0, scene.n_uavs, count)
+    centres = scene.origin_xy_m + scene.rel_xy_m[which]
+    return (centres[:, 0] + INTERP_SIGMA_M * rng.standard_normal(count),
+            centres[:, 1] + INTERP_SIGMA_M * rng.standard_normal(count))
+
+
+def scipy_bilinear(grid: KernelGrid, xs: NDArray[np.float64], ys: NDArray[np.float64]
+                   ) -> NDArray[np.float64]:
+    """Bilinear interpolation of ``grid`` at ``(xs, ys)`` by
+    :func:`scipy.ndimage.map_coordinates`, nT: the reference of the numba kernel."""
+    index = np.vstack([(ys - grid.y0_m) * grid.inv_dy, (xs - grid.x0_m) * grid.inv_dx])
+    return np.asarray(ndimage.map_coordinates(grid.values, index, order=1, mode="nearest"))
 
 
 def filter_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
@@ -274,12 +283,12 @@ def _weigh_time(n: int, m: int, rng: np.random.Generator, repeats: int, budget_s
     """Best time (s) of the weight kernel for ``m`` particles about UAV 0 of a group of ``n``
     on the default map."""
     scene = GroupScene.on_default_map(n)
-    inputs = _WeightInputs.about_uav_0(scene, m, rng)
+    inputs = WeightInputs.about_uav_0(scene, m, rng)
     return best_of(inputs.weigh(weight_grid(scene.magnetic_map), np.empty(m)), repeats,
                    budget_s)
 
 
-class _WeightInputs(NamedTuple):
+class WeightInputs(NamedTuple):
     """The weight kernel's arguments before the map grid, in its order."""
 
     px: NDArray[np.float64]
@@ -291,7 +300,7 @@ class _WeightInputs(NamedTuple):
     inv_two_sigma2: NDArray[np.float64]
 
     @classmethod
-    def about_uav_0(cls, scene: GroupScene, m: int, rng: np.random.Generator) -> _WeightInputs:
+    def about_uav_0(cls, scene: GroupScene, m: int, rng: np.random.Generator) -> WeightInputs:
         """``m`` particles about UAV 0 of ``scene`` and the group's readings with the paper's
         noise; the filter keeps each particle's cos and sin of gamma, and so do these."""
         px, py, gamma = scene.cloud(rng, m)
@@ -303,6 +312,12 @@ class _WeightInputs(NamedTuple):
         """A call of the weight kernel on these inputs and ``grid``, into ``out``."""
         args = grid.kernel_args()
         return lambda: kernels.log_likelihood(GAUSSIAN.cost, 1.0, *self, *args, out)
+
+    def numpy_reference(self, grid: WeightGrid) -> NDArray[np.float64]:
+        """The weight kernel's result on these inputs and ``grid`` from its NumPy reference."""
+        expected = np.empty(self.px.size)
+        reference.log_likelihood(GAUSSIAN.cost, 1.0, *self, *grid.kernel_args(), expected)
+        return expected
 
 
 def _max_abs_difference(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
