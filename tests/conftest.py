@@ -16,6 +16,17 @@ def shared_maps() -> Path:
 
 
 @pytest.fixture(scope="session")
+def two_workers():
+    """A local pool of two worker processes, started once for all the batches of the session
+    that ask for it (a worker takes seconds to start: imports, numba's cache), as a study's
+    session keeps its workers."""
+    from coopnav.montecarlo import Backend, worker_session
+
+    with worker_session(Backend(workers=2)) as backend:
+        yield backend
+
+
+@pytest.fixture(scope="session")
 def kansas_dir(shared_maps: Path) -> Path:
     """The MagNav.jl Kansas 305 m grid folder (CSV files and map.h5)."""
     return shared_maps / "kansas-305m"

@@ -7,6 +7,8 @@ and finite, and add up where they should.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import json
 import math
 import os
@@ -28,6 +30,8 @@ from coopnav.bench import (
     QUICK,
     TARGETS,
     Target,
+    _flights,
+    _run,
     _timing,
     best_of,
     best_of_one_thread,
@@ -43,6 +47,7 @@ from coopnav.bench._gather import gather_sum, node_indices
 from coopnav.bench._loaded import competitors, last_core
 from coopnav.bench._machine import cpu_model
 from coopnav.bench._run import floor_ratios
+from coopnav.bench._scaling import two_process_scaling
 from coopnav.bench._scene import PAPER, SEED, GroupScene
 from coopnav.errors import CoopnavError
 from coopnav.estimation._weight_grid import weight_grid
@@ -78,20 +83,49 @@ MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "nu
            "numba_vector_width")
 
 
+#: The quick suite at smaller sizes still, for the tests of its JSON: every figure of every
+#: part from smaller problems. CI runs ``coopnav bench --quick`` at its own sizes after the
+#: tests, and so does a slow test here.
+TINY = dataclasses.replace(QUICK, kernel_repeats=1, kernel_budget_s=0.0, interp_points=20_000,
+                           filter_steps=5, ekf_steps=10, trial_duration_s=20.0,
+                           trial_particles=200, mc_trials=2, mc_duration_s=10.0,
+                           mc_particles=100, startup_runs=1)
+#: Rounds of the pure-Python loop that times the machine's two processes in the tiny run.
+TINY_LOOP_ITERATIONS = 200_000
+
+
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
-    """``coopnav bench --quick --json --out F``, run once: its JSON and F."""
+    """``coopnav bench --quick --json --out F`` at the :data:`TINY` sizes, run once: its JSON
+    and F."""
     out = tmp_path_factory.mktemp("bench") / "bench.json"
-    result = run("bench", "--quick", "--json", "--out", out)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(_run, "QUICK", TINY)
+        patch.setattr(_flights, "two_process_scaling",
+                      functools.partial(two_process_scaling, TINY_LOOP_ITERATIONS))
+        result = run("bench", "--quick", "--json", "--out", out)
     assert result.exit_code == 0, result.output
     return json.loads(result.stdout), out
 
 
-def test_quick_json_has_every_figure_positive_and_finite(quick_run):
-    data, _ = quick_run
+def _assert_every_figure_positive_and_finite(data: dict[str, Any]) -> None:
     for key in FIGURES:
         value = data[key]
         assert isinstance(value, float) and math.isfinite(value) and value > 0, (key, value)
+
+
+def test_quick_json_has_every_figure_positive_and_finite(quick_run):
+    _assert_every_figure_positive_and_finite(quick_run[0])
+
+
+@pytest.mark.slow
+def test_quick_suite_at_its_own_sizes_has_every_figure_positive_and_finite():
+    result = run("bench", "--quick", "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    _assert_every_figure_positive_and_finite(data)
+    assert data["trial_settings"]["duration_s"] == QUICK.trial_duration_s
+    assert data["mc_settings"]["trials"] == QUICK.mc_trials
 
 
 def test_quick_json_describes_the_machine(quick_run):
@@ -137,18 +171,18 @@ def test_quick_run_records_its_settings_and_is_not_judged(quick_run):
     data, _ = quick_run
     assert data["quick"] is True
     assert data["parts"] == list(PARTS)
-    assert data["trial_settings"]["duration_s"] == QUICK.trial_duration_s
-    assert data["trial_settings"]["particles"] == QUICK.trial_particles
-    assert data["kernel_settings"]["particles"] == QUICK.kernel_particles
-    assert data["mc_settings"]["trials"] == QUICK.mc_trials
+    assert data["trial_settings"]["duration_s"] == TINY.trial_duration_s
+    assert data["trial_settings"]["particles"] == TINY.trial_particles
+    assert data["kernel_settings"]["particles"] == TINY.kernel_particles
+    assert data["mc_settings"]["trials"] == TINY.mc_trials
     assert data["targets"] == {"judged": False, "note": NOT_JUDGED, "figures": {}}
 
 
 def test_quick_floor_is_the_kernels_times_the_filter_steps(quick_run):
     data, _ = quick_run
     steps = data["floor_settings"]["filter_steps"]
-    assert steps == round(QUICK.trial_duration_s * PAPER.sensors.range_rate_hz)
-    assert data["floor_settings"]["particles"] == QUICK.trial_particles
+    assert steps == round(TINY.trial_duration_s * PAPER.sensors.range_rate_hz)
+    assert data["floor_settings"]["particles"] == TINY.trial_particles
     step_ms = data["floor_propagate_ms"] + data["floor_weigh_ms"]
     assert data["floor_trial_tracked_s"] == pytest.approx(steps * step_ms / 1e3, rel=1e-12)
     assert data["floor_trial_per_vehicle_s"] == pytest.approx(16 * data["floor_trial_tracked_s"])
@@ -174,7 +208,7 @@ def test_floor_ratios_only_where_both_were_measured():
 def test_quick_breakdown_parts_and_rest_add_up_to_the_flight(quick_run):
     data, _ = quick_run
     settings = data["breakdown_settings"]
-    assert settings["duration_s"] == QUICK.breakdown_duration_s
+    assert settings["duration_s"] == TINY.breakdown_duration_s
     assert settings["mode"] == "per-vehicle" and settings["uavs"] == 16
     parts = ("propagate", "weigh", "normalize", "ekf")
     assert set(settings["calls"]) == set(parts)
@@ -188,7 +222,7 @@ def test_quick_breakdown_parts_and_rest_add_up_to_the_flight(quick_run):
     # 16 filters run a few radio steps behind (the packets' lag), so they take fewer steps
     # than the flight. Their stores hold the same packets, so the 16 EKFs step as one, once
     # or twice a radio step (predict and range update in one call), not once a filter step.
-    steps = round(QUICK.breakdown_duration_s * PAPER.sensors.range_rate_hz)
+    steps = round(TINY.breakdown_duration_s * PAPER.sensors.range_rate_hz)
     assert 0.8 * 16 * steps <= calls["propagate"] <= 16 * steps
     assert calls["normalize"] == calls["weigh"] <= calls["propagate"]
     assert 0.8 * steps <= calls["ekf"] <= 2 * steps
@@ -252,7 +286,7 @@ def test_table_shows_each_figure_and_the_quick_note(quick_run):
     assert NOT_JUDGED in table
     for key in FIGURES:
         assert key in table
-    assert "trial_settings: duration_s=60" in table
+    assert "trial_settings: duration_s=20" in table
 
 
 def test_table_of_a_full_run_shows_targets_met_and_not():
@@ -273,6 +307,15 @@ def test_table_of_a_full_run_shows_targets_met_and_not():
 ])
 def test_bad_options_are_user_errors(args, fragment):
     assert_user_error(run("bench", "--quick", *args), fragment)
+
+
+def test_the_machine_loops_processes_load_no_numba():
+    # Its processes import the loop's module only, not the estimators the other parts time.
+    done = subprocess.run([sys.executable, "-c", "import sys, coopnav.bench._scaling; "
+                           "print('numba' in sys.modules)"], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[-1] == "False"
 
 
 def test_best_of_warms_up_then_returns_the_shortest_call():

@@ -1,4 +1,10 @@
-"""A tiny study end to end on a real Dask LocalCluster, then its report."""
+"""A tiny study end to end on a real Dask LocalCluster, then its report.
+
+Slow (its workers start and compile for half a minute): the default run keeps its parts, the
+study and its resume from the command line in this process (tests/experiments/test_reproduce.py),
+a study's report (tests/test_report.py) and trials on a LocalCluster equal to a pool's
+(tests/montecarlo/test_seeds.py).
+"""
 
 import csv
 import json
@@ -12,6 +18,7 @@ from coopnav.provenance import read_history
 pytest.importorskip("distributed")
 
 
+@pytest.mark.slow
 def test_tiny_group_size_study_on_a_local_cluster_and_its_report(tmp_path: Path) -> None:
     out = tmp_path / "study"
     args = ("reproduce", "group-size", "--trials", 2, "--duration", 120, "--particles", 200,

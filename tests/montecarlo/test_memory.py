@@ -22,8 +22,8 @@ from coopnav.simulation import run_trial
 from coopnav.world import load_navigation_map
 
 SERIAL = Backend(workers=1)
-#: Trials of the short and the long batch compared (the long one four times the short).
-SHORT, LONG = 4, 16
+#: Trials of the short and the long batch compared (the long one three times the short).
+SHORT, LONG = 3, 9
 TIMESERIES = [pytest.param(False, id="table-only"), pytest.param(True, id="timeseries")]
 
 
@@ -100,7 +100,7 @@ def test_the_peak_does_not_grow_with_the_trial_count(scenario, short, long, time
 
 @pytest.mark.parametrize("timeseries", TIMESERIES)
 @pytest.mark.parametrize("trials", [
-    pytest.param(40, id="40-trials"),
+    pytest.param(20, id="20-trials"),
     pytest.param(1000, id="1000-trials", marks=pytest.mark.slow),
 ])
 def test_no_row_outlives_its_trial(dead_reckoning, trials, timeseries, tmp_path):

@@ -5,7 +5,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from coopnav.metrics import summarize
-from coopnav.montecarlo import Backend, run_batch, trial_seeds
+from coopnav.montecarlo import Backend, run_batch, trial_seeds, worker_session
 from coopnav.simulation import run_trial
 from coopnav.world import load_navigation_map
 
@@ -26,11 +26,18 @@ def test_trial_seeds_do_not_depend_on_the_trial_count():
         assert (a.generate_state(4) == b.generate_state(4)).all()
 
 
+@pytest.fixture(scope="module")
+def backends(two_workers):
+    """One worker, two of a process pool and two of a Dask LocalCluster; the pool and the
+    cluster start once for all their batches, as a study's session keeps them."""
+    with worker_session(Backend(workers=2, local_cluster=True)) as dask:
+        yield {"one": Backend(workers=1), "two": two_workers, "dask": dask}
+
+
 @pytest.mark.parametrize("scenario", ["dead_reckoning", "cooperative"])
-def test_one_worker_two_workers_and_dask_give_identical_trials(scenario, request, tmp_path):
+def test_one_worker_two_workers_and_dask_give_identical_trials(scenario, backends, request,
+                                                               tmp_path):
     config = request.getfixturevalue(scenario)
-    backends = {"one": Backend(workers=1), "two": Backend(workers=2),
-                "dask": Backend(workers=2, local_cluster=True)}
     tables = {}
     for name, backend in backends.items():
         result = run_batch(config, TRIALS, tmp_path / name, seed=11, backend=backend)

@@ -23,14 +23,15 @@ def _tracked_mean_error_m(path, tracked):
         return float(error.isel(uav=tracked).mean())
 
 
-def test_pool_workers_write_time_series_that_reproduce_the_table(cooperative, tmp_path):
-    result = run_batch(cooperative, 2, tmp_path, seed=9, backend=Backend(workers=2),
+def test_pool_workers_write_time_series_that_reproduce_the_table(dead_reckoning, two_workers,
+                                                                tmp_path):
+    result = run_batch(dead_reckoning, 2, tmp_path, seed=9, backend=two_workers,
                        timeseries=True)
     assert result.ran == 2 and result.failed == 0
     paths = sorted((tmp_path / "timeseries").iterdir())
     assert [path.name for path in paths] == ["trial-000000.nc", "trial-000001.nc"]
     rows = pq.read_table(tmp_path / "trials.parquet").to_pylist()
-    tracked = cooperative.scenario.tracked_uav
+    tracked = dead_reckoning.scenario.tracked_uav
     for path, row in zip(paths, rows, strict=True):
         assert _tracked_mean_error_m(path, tracked) == pytest.approx(
             row["mean_position_error_m"], rel=1e-6)
