@@ -67,8 +67,8 @@ values[:, :60] = np.sin(np.arange(60 * 50) / 17.0).reshape(50, 60) * 100.0
 rel = rng.normal(0.0, 100.0, (7, 2))
 readings = rng.normal(0.0, 50.0, 7)
 out = np.empty(m)
-from coopnav.estimation.likelihoods import gaussian_cost
-kernels.log_likelihood(gaussian_cost, 1.0, x, y, trig[2], trig[3], rel, readings,
+from coopnav.estimation.likelihoods import Gaussian
+kernels.log_likelihood(Gaussian(), 1.0, x, y, trig[2], trig[3], rel, readings,
                        np.full(7, 0.02), values, 60, 6, 0.0, 0.0, 0.1, 0.1, out)
 from coopnav.estimation._normalize import normalize_in_place
 state = np.vstack([x, y, heading, gamma, trig])

@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 from coopnav.comms import ENTRY_DTYPE
+from coopnav.estimation import reference
 from coopnav.estimation._filter_inputs import filter_inputs, usable_readings, weighing_inputs
+from coopnav.estimation.likelihoods import Gaussian, StudentT
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -33,24 +35,29 @@ def test_no_usable_reading_gives_empty_arrays():
     assert rel.shape == (0, 2) and readings.shape == (0,) and sigma.shape == (0,)
 
 
-@pytest.mark.parametrize(("numerator", "dof"), [(0.5, 1.0), (1.0, 4.0), (1.0, 0.7)])
-def test_weighing_factors_are_the_likelihoods_in_numpy(numerator, dof):
+@pytest.mark.parametrize("likelihood", [Gaussian(), StudentT(4.0), StudentT(0.7)])
+def test_weighing_factors_are_the_likelihoods_in_numpy(likelihood):
     """Gaussian ``1 / (2 s^2)`` and Student-t ``1 / (nu s^2)``, ``s`` the scaled sigma, bit
-    for bit as NumPy computes them from the usable readings."""
+    for bit as NumPy computes them from the usable readings, and as the NumPy backend does."""
     rng = np.random.default_rng(4)
     rel = rng.normal(0.0, 500.0, (9, 2))
     readings = rng.normal(0.0, 50.0, 9)
     sigma = rng.uniform(0.5, 3.0, 9)
     readings[[1, 5]] = np.nan
     sigma[7] = 0.0
-    got_rel, got_readings, factors = weighing_inputs(rel, readings, sigma, 1.7, numerator, dof)
+    got_rel, got_readings, factors = weighing_inputs(rel, readings, sigma, 1.7, likelihood)
     used_rel, used_readings, used_sigma = usable_readings(rel, readings, sigma)
     np.testing.assert_array_equal(got_rel, used_rel)
     np.testing.assert_array_equal(got_readings, used_readings)
     scaled = 1.7 * used_sigma
-    expected = 0.5 / scaled**2 if dof == 1.0 else 1.0 / (dof * scaled**2)
+    nu = likelihood.dof
+    expected = 0.5 / scaled**2 if isinstance(likelihood, Gaussian) else 1.0 / (nu * scaled**2)
     np.testing.assert_array_equal(factors, expected)
     assert factors.size == 6
+    for got, numpy in zip((got_rel, got_readings, factors),
+                          reference.weighing_inputs(rel, readings, sigma, 1.7, likelihood),
+                          strict=True):
+        np.testing.assert_array_equal(got, numpy)
 
 
 def entries(rows):

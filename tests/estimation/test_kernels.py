@@ -71,7 +71,7 @@ def weigh(module, likelihood, dof, args, padded):
     """``module.log_likelihood`` (kernels or reference) of ``likelihood`` on ``args``
     (x, y, cos and sin of gamma, relative positions, readings, factors)."""
     out = np.empty(args[0].size)
-    module.log_likelihood(likelihood.cost, likelihood.scale(dof), *args, *padded, out)
+    module.log_likelihood(likelihood.parameters(dof), likelihood.scale(dof), *args, *padded, out)
     return out
 
 

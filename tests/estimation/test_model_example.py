@@ -46,12 +46,12 @@ def test_the_example_weighs_by_the_laplace_density(laplace, navigation_map):
     rel = np.array([[0.0, 0.0], [0.0, 1000.0], [0.0, 2000.0]])
     readings = np.array([20.0, -35.0, 60.0])
     sigma = np.array([10.0, 5.0, 20.0])
-    factors = np.array([laplace.factor(s, 4.0) for s in sigma])
+    factors = np.array([laplace.factor(s, 0.0) for s in sigma])
     args = (px, py, np.ones(700), np.zeros(700), rel, readings, factors,
             *weight_grid(navigation_map).kernel_args())
     got, numpy = np.empty(700), np.empty(700)
-    kernels.log_likelihood(laplace.cost, laplace.scale(4.0), *args, got)
-    reference.log_likelihood(laplace.cost, laplace.scale(4.0), *args, numpy)
+    kernels.log_likelihood(laplace.parameters(), laplace.scale(0.0), *args, got)
+    reference.log_likelihood(laplace.parameters(), laplace.scale(0.0), *args, numpy)
     predicted = navigation_map.interpolate(px[:, None] + rel[:, 0], py[:, None] + rel[:, 1])
     b = sigma / np.sqrt(2.0)
     density = stats.laplace.logpdf(readings - predicted, scale=b) - stats.laplace.logpdf(

@@ -1,12 +1,12 @@
 """Resampling schemes: unbiased, low variance where promised, rounding-safe; ESS; log-sum-exp."""
 
 import math
-from typing import get_args
 
 import numpy as np
 import pytest
 
-from coopnav.config import FilterConfig
+from coopnav.config import FilterConfig, filter_choices, resolve_config
+from coopnav.errors import CoopnavError
 from coopnav.estimation.resampling import (
     RESAMPLERS,
     effective_sample_size,
@@ -135,9 +135,11 @@ def test_invalid_weights_are_refused(bad):
         systematic(np.array(bad, dtype=float), np.random.default_rng(0))
 
 
-def test_schemes_match_the_config_choices():
-    choices = get_args(FilterConfig.model_fields["resampling"].annotation)
-    assert set(choices) == set(RESAMPLERS)
+def test_schemes_are_the_config_choices():
+    assert set(filter_choices("resampling")) == set(RESAMPLERS)
+    assert FilterConfig.model_json_schema()["properties"]["resampling"]["enum"] == list(RESAMPLERS)
+    with pytest.raises(CoopnavError, match=r"filter\.resampling: choose one of systematic"):
+        resolve_config(overrides=["filter.resampling=bogus"])
     assert {systematic, stratified, residual, multinomial} == set(RESAMPLERS.values())
 
 

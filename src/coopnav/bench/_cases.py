@@ -311,12 +311,13 @@ class WeightInputs(NamedTuple):
     def weigh(self, grid: WeightGrid, out: NDArray[np.float64]) -> Callable[[], None]:
         """A call of the weight kernel on these inputs and ``grid``, into ``out``."""
         args = grid.kernel_args()
-        return lambda: kernels.log_likelihood(GAUSSIAN.cost, 1.0, *self, *args, out)
+        return lambda: kernels.log_likelihood(GAUSSIAN.parameters(), 1.0, *self, *args, out)
 
     def numpy_reference(self, grid: WeightGrid) -> NDArray[np.float64]:
         """The weight kernel's result on these inputs and ``grid`` from its NumPy reference."""
         expected = np.empty(self.px.size)
-        reference.log_likelihood(GAUSSIAN.cost, 1.0, *self, *grid.kernel_args(), expected)
+        reference.log_likelihood(GAUSSIAN.parameters(), 1.0, *self, *grid.kernel_args(),
+                                 expected)
         return expected
 
 

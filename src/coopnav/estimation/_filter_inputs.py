@@ -5,6 +5,8 @@ import math
 import numba
 import numpy as np
 
+from coopnav.estimation.likelihoods import reading_factor
+
 
 @numba.njit(cache=True)
 def filter_inputs(n, latest, held, range_sigma):
@@ -100,12 +102,12 @@ def usable_readings(rel_xy, readings, sigma):
 
 
 @numba.njit(cache=True)
-def weighing_inputs(rel_xy, readings, sigma, sigma_scale, factor, dof):
+def weighing_inputs(rel_xy, readings, sigma, sigma_scale, likelihood):
     """:func:`usable_readings`, with each usable reading's likelihood factor in place of its
-    sigma: ``factor(sigma_scale * sigma, dof)``, ``factor`` a likelihood's numba function
-    (:mod:`coopnav.estimation.likelihoods`)."""
+    sigma: ``factor(sigma_scale * sigma, dof)`` of the likelihood whose parameter record
+    ``likelihood`` is (:mod:`coopnav.estimation.likelihoods`)."""
     used_rel, used_readings, used_sigma = usable_readings(rel_xy, readings, sigma)
     factors = np.empty(used_sigma.size)
     for k in range(used_sigma.size):
-        factors[k] = factor(sigma_scale * used_sigma[k], dof)
+        factors[k] = reading_factor(likelihood, sigma_scale * used_sigma[k])
     return used_rel, used_readings, factors

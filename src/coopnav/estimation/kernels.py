@@ -18,6 +18,7 @@ import numba
 import numpy as np
 
 from coopnav.estimation._vector_math import block_normals, block_sin_cos
+from coopnav.estimation.likelihoods import residual_cost
 from coopnav.estimation.motion import moved, turned
 
 #: Particles per block of the loops: the UAV loop runs over a block's particles, which stay
@@ -26,24 +27,25 @@ BLOCK = 512
 
 
 @numba.njit(parallel=True, nogil=True, cache=True)
-def log_likelihood(cost, scale, px, py, cos_gamma, sin_gamma, rel_xy, readings, factors,
+def log_likelihood(likelihood, scale, px, py, cos_gamma, sin_gamma, rel_xy, readings, factors,
                    values, columns, shift, x0, y0, inv_dx, inv_dy, out):
     """Log-likelihood of the group's magnetic readings for every particle, into ``out``.
 
     ``out[p] = -scale * sum_j cost(t_j - map(p_j), factors[j])`` with UAV j predicted at
     ``p_j = (x_p, y_p) + Rot(gamma_p) r_j`` (Yang et al., 2020, section III.C, eqs. 15 and 18
     in the order of the paper's source), bilinear on the map, the likelihood's constant
-    dropped (it is the same for every particle). ``cost`` is a likelihood's residual term
-    (:mod:`coopnav.estimation.likelihoods`), inlined into the loop: one compiled kernel per
-    likelihood.
+    dropped (it is the same for every particle). ``cost`` is the residual term of the
+    likelihood whose parameter record ``likelihood`` is (:mod:`coopnav.estimation.likelihoods`),
+    inlined into the loop: one compiled kernel per likelihood.
 
     Within a block of particles the UAV loop is outside and the particle loop inside,
     branch-free, so the compiler vectorizes it (gathering the four map nodes of each point).
 
     Parameters
     ----------
-    cost
-        The likelihood's ``cost(residual, factor)``, a numba function.
+    likelihood
+        The likelihood's parameter record (:attr:`Likelihood.parameters
+        <coopnav.estimation.likelihoods.Likelihood.parameters>`).
     scale
         The likelihood's ``scale``.
     px, py
@@ -122,7 +124,7 @@ def log_likelihood(cost, scale, px, py, cos_gamma, sin_gamma, rel_xy, readings, 
                 bottom = v00 + tx * (v01 - v00)
                 top = v10 + tx * (v11 - v10)
                 residual = reading - (bottom + ty * (top - bottom))
-                total[q] -= cost(residual, factor)
+                total[q] -= residual_cost(likelihood, residual, factor)
                 outside[q] += 0.0 if inside else 1.0
         for q in range(size):
             # A NaN node (a hole in the map) makes the total NaN: -inf as well.

@@ -6,14 +6,17 @@ the particle's prediction of UAV ``j``, ``r_j = t_j - map(p_j)``::
 
     log L_p = -scale * sum_j cost(r_j, factor_j) + const
 
-A likelihood is three functions: ``cost(residual, factor)``, the reading's term;
+A likelihood is a parameter record (a ``NamedTuple`` class: its ``dof``, the setting
+``likelihood_dof``) and three functions: ``cost(residual, factor)``, the reading's term;
 ``factor(sigma, dof)``, its per-reading constant, computed once per update from the reading's
 likelihood sigma (so that the particle loop multiplies, never divides); and ``scale(dof)``.
-``cost`` and ``factor`` are numba functions (``inline="always"``): the compiled kernel
-(:func:`coopnav.estimation.kernels.log_likelihood`) takes ``cost`` as an argument and inlines
-it into its vectorized loop, and the NumPy backend (:mod:`coopnav.estimation.reference`)
-calls its Python form on whole arrays, so ``cost`` must use only arithmetic and NumPy
-functions that work on scalars and arrays alike. A new likelihood is a new entry of
+``cost`` and ``factor`` are numba functions (``inline="always"``). The compiled loops take the
+parameter record and reach the functions through :func:`residual_cost` and
+:func:`reading_factor`, which numba resolves by the record's class when it compiles, so the
+functions are inlined into the vectorized loop and the compiled kernels stay in numba's cache
+from one process to the next. The NumPy backend (:mod:`coopnav.estimation.reference`) calls
+their Python forms on whole arrays, so ``cost`` must use only arithmetic and NumPy functions
+that work on scalars and arrays alike. A new likelihood is a new entry of
 :data:`LIKELIHOODS`; docs/method.md section 8 works one through.
 """
 
@@ -24,15 +27,40 @@ from typing import Any, NamedTuple
 
 import numba
 import numpy as np
+from numba.extending import overload
 
 
 class Likelihood(NamedTuple):
     """One magnetic likelihood: ``log L = -scale(dof) * sum_j cost(r_j, factor(s_j, dof))``,
-    ``s_j`` the reading's likelihood sigma (nT), ``dof`` the setting ``likelihood_dof``."""
+    ``s_j`` the reading's likelihood sigma (nT), ``dof`` the setting ``likelihood_dof``.
 
+    Attributes
+    ----------
+    parameters
+        The likelihood's parameter record, a ``NamedTuple`` class with the one field
+        ``dof``; its instances are what the compiled loops are given.
+    cost, factor
+        The numba functions ``cost(residual, factor)`` and ``factor(sigma, dof)``.
+    scale
+        ``scale(dof)``, in Python.
+    """
+
+    parameters: type
     cost: Any
     factor: Any
     scale: Callable[[float], float]
+
+
+class Gaussian(NamedTuple):
+    """The Gaussian's parameters (``dof`` unused)."""
+
+    dof: float = 0.0
+
+
+class StudentT(NamedTuple):
+    """The Student-t's parameters: ``dof`` degrees of freedom."""
+
+    dof: float = 4.0
 
 
 @numba.njit(inline="always", cache=True)
@@ -76,6 +104,38 @@ def student_t_scale(dof: float) -> float:
 #: error) from wiping out the particles that match the others (Lange, Little and Taylor,
 #: 1989, "Robust statistical modeling using the t distribution", JASA 84(408)).
 LIKELIHOODS: dict[str, Likelihood] = {
-    "gaussian": Likelihood(gaussian_cost, gaussian_factor, gaussian_scale),
-    "student-t": Likelihood(student_t_cost, student_t_factor, student_t_scale),
+    "gaussian": Likelihood(Gaussian, gaussian_cost, gaussian_factor, gaussian_scale),
+    "student-t": Likelihood(StudentT, student_t_cost, student_t_factor, student_t_scale),
 }
+
+
+def of_parameters(parameters: type) -> Likelihood:
+    """The entry of :data:`LIKELIHOODS` whose parameter record is ``parameters``."""
+    for likelihood in LIKELIHOODS.values():
+        if likelihood.parameters is parameters:
+            return likelihood
+    raise KeyError(f"no likelihood has the parameters {parameters.__name__}")
+
+
+def residual_cost(parameters, residual, factor):
+    """``cost(residual, factor)`` of the likelihood whose parameter record ``parameters`` is,
+    in compiled code (numba picks the likelihood by the record's class)."""
+    raise NotImplementedError("residual_cost runs in compiled code only")
+
+
+def reading_factor(parameters, sigma):
+    """``factor(sigma, parameters.dof)`` of the likelihood whose parameter record
+    ``parameters`` is, in compiled code."""
+    raise NotImplementedError("reading_factor runs in compiled code only")
+
+
+@overload(residual_cost, inline="always")
+def _residual_cost(parameters, residual, factor):
+    cost = of_parameters(parameters.instance_class).cost
+    return lambda parameters, residual, factor: cost(residual, factor)
+
+
+@overload(reading_factor, inline="always")
+def _reading_factor(parameters, sigma):
+    factor = of_parameters(parameters.instance_class).factor
+    return lambda parameters, sigma: factor(sigma, parameters.dof)

@@ -210,6 +210,7 @@ class MagneticParticleFilter:
         self.n_states = 4 if with_gamma else 3
         self._backend = BACKENDS[settings.backend]
         self._likelihood = LIKELIHOODS[settings.likelihood]
+        self._likelihood_parameters = self._likelihood.parameters(settings.likelihood_dof)
         self._state_rows = CML_LAYOUT.state_rows(self.state_names)
         self.events: list[FilterEvent] = []
         self._grid_args = weight_grid(magnetic_map, grid_dtype).kernel_args()
@@ -300,13 +301,14 @@ class MagneticParticleFilter:
             sigma = np.ascontiguousarray(np.broadcast_to(sigma, readings.shape))
         if rel.shape[0] != readings.size:
             raise ValueError(f"{rel.shape[0]} relative positions for {readings.size} readings")
-        likelihood, backend, dof = self._likelihood, self._backend, self.settings.likelihood_dof
+        parameters, backend = self._likelihood_parameters, self._backend
         rel, readings, factors = backend.weighing_inputs(
-            rel, readings, sigma, self.settings.likelihood_sigma_scale, likelihood.factor, dof)
+            rel, readings, sigma, self.settings.likelihood_sigma_scale, parameters)
         if not readings.size:
             return
         state, rows = self._state, _ROWS
-        backend.log_likelihood(likelihood.cost, likelihood.scale(dof), state[rows.x],
+        scale = self._likelihood.scale(parameters.dof)
+        backend.log_likelihood(parameters, scale, state[rows.x],
                                state[rows.y], state[rows.cos_gamma], state[rows.sin_gamma], rel,
                                readings, factors, *self._grid_args, self._log_likelihood)
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights

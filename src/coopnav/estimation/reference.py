@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coopnav.estimation._vector_math import DRAW_STRIDE, ZIGGURAT_F, ZIGGURAT_X
+from coopnav.estimation.likelihoods import of_parameters
 from coopnav.estimation.motion import step_arrays
 
 #: Cephes' ``MINLOG``: a weight below ``exp(MIN_LOG)`` of the largest is 0, as compiled.
@@ -46,17 +47,19 @@ def bilinear(values: NDArray[np.floating], x0: float, y0: float, inv_dx: float, 
 
 
 def weighing_inputs(rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
-                    sigma: NDArray[np.float64], sigma_scale: float, factor: Any, dof: float
+                    sigma: NDArray[np.float64], sigma_scale: float, likelihood: Any
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The usable readings (finite, of a UAV with a finite relative position, sigma > 0), in
-    order, and each one's likelihood factor ``factor(sigma_scale * sigma, dof)`` (the Python
-    form of a likelihood's numba ``factor``)."""
+    order, and each one's factor ``factor(sigma_scale * sigma, dof)`` of the likelihood whose
+    parameter record ``likelihood`` is (the Python form of its numba ``factor``)."""
     keep = np.isfinite(readings) & np.isfinite(rel_xy).all(axis=1) & (sigma > 0.0)
-    factors = np.asarray(factor.py_func(sigma_scale * sigma[keep], dof), dtype=np.float64)
+    factor = of_parameters(type(likelihood)).factor.py_func
+    factors = np.asarray(factor(sigma_scale * sigma[keep], likelihood.dof), dtype=np.float64)
     return np.ascontiguousarray(rel_xy[keep]), readings[keep], factors
 
 
-def log_likelihood(cost: Any, scale: float, px: NDArray[np.float64], py: NDArray[np.float64],
+def log_likelihood(likelihood: Any, scale: float, px: NDArray[np.float64],
+                   py: NDArray[np.float64],
                    cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
                    rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
                    factors: NDArray[np.float64], values: NDArray[np.floating], columns: int,
@@ -64,8 +67,8 @@ def log_likelihood(cost: Any, scale: float, px: NDArray[np.float64], py: NDArray
                    out: NDArray[np.float64]) -> None:
     """:func:`coopnav.estimation.kernels.log_likelihood`: ``-scale * sum_j cost(r_j, f_j)``
     with ``r_j`` the reading minus the map at ``(x, y) + Rot(gamma) r_j`` (eqs. 15 and 18),
-    ``-inf`` off the map, into ``out``; ``cost`` a likelihood's numba function, called in its
-    Python form on whole arrays."""
+    ``-inf`` off the map, into ``out``; ``cost`` that of the likelihood whose parameter record
+    ``likelihood`` is, called in its Python form on whole arrays."""
     used = ~np.isnan(readings)
     rx = rel_xy[used, 0][None, :]
     ry = rel_xy[used, 1][None, :]
@@ -75,7 +78,8 @@ def log_likelihood(cost: Any, scale: float, px: NDArray[np.float64], py: NDArray
     yj = py[:, None] + sin_g * rx + cos_g * ry
     predicted = bilinear(values[:, :columns], x0, y0, inv_dx, inv_dy, xj, yj)
     residual = readings[used][None, :] - predicted
-    total = -cost.py_func(residual, factors[used][None, :]).sum(axis=1) * scale
+    cost = of_parameters(type(likelihood)).cost.py_func
+    total = -cost(residual, factors[used][None, :]).sum(axis=1) * scale
     out[:] = np.where(np.isnan(total), -np.inf, total)
 
 
