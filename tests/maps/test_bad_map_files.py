@@ -108,6 +108,10 @@ def real_files(kansas_dir, tmp_path_factory) -> dict[str, Path]:
     (folder / "kansas.csv").write_text("lon,lat,anomaly\n" + "\n".join(
         r.replace(" ", ",") for r in rows) + "\n")
     files = {path.suffix: path for path in folder.iterdir()}
+    # Once without the time limit: a fresh checkout compiles the readers' numba kernels here,
+    # which on a busy machine takes longer than any read may.
+    for path in files.values():
+        load_map(path, altitude_m=305.0)
     for path in files.values():
         assert load_or_refuse(path, altitude_m=305.0) is None, f"the intact {path.name} reads"
     files["map.csv"] = kansas_dir / "map.csv"
