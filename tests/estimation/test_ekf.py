@@ -6,6 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
+from differences import central_difference
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
@@ -32,16 +33,6 @@ SIGMA_RANGE_M = SENSORS.sigma_range_m
 #: the lanes stay about parallel (paper section IV flies straight lanes).
 YAW_AMPLITUDE_RPS = 2e-4
 YAW_FREQUENCY_RADPS = 0.01
-
-
-def central_difference(f, x0: NDArray[np.float64], step: float) -> NDArray[np.float64]:
-    """Jacobian of ``f`` at ``x0`` by central differences, ``(f.size, x0.size)``."""
-    columns = []
-    for k in range(x0.size):
-        dx = np.zeros_like(x0)
-        dx[k] = step
-        columns.append((np.ravel(f(x0 + dx)) - np.ravel(f(x0 - dx))) / (2 * step))
-    return np.column_stack(columns)
 
 
 def random_covariance(m: int, rng: np.random.Generator) -> NDArray[np.float64]:

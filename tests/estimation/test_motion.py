@@ -6,6 +6,7 @@ import math
 
 import numba
 import numpy as np
+from differences import central_difference
 from numpy.typing import NDArray
 
 from coopnav.estimation import motion
@@ -66,16 +67,6 @@ def compiled_jacobians(poses, speed, yaw_rate, dt):
         heading = motion.turned(poses[i, 2], yaw_rate[i], dt)
         motion.jacobian_blocks(speed[i], dt, math.cos(heading), math.sin(heading), F[i], G[i])
     return F, G
-
-
-def central_difference(f, x0: NDArray[np.float64], step: float) -> NDArray[np.float64]:
-    """Jacobian of ``f`` at ``x0`` by central differences, ``(f.size, x0.size)``."""
-    columns = []
-    for k in range(x0.size):
-        dx = np.zeros_like(x0)
-        dx[k] = step
-        columns.append((np.ravel(f(x0 + dx)) - np.ravel(f(x0 - dx))) / (2 * step))
-    return np.column_stack(columns)
 
 
 def test_compiled_numpy_and_hand_written_steps_agree():
