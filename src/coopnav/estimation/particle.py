@@ -209,8 +209,9 @@ class MagneticParticleFilter:
         self.with_gamma = with_gamma
         self.n_states = 4 if with_gamma else 3
         self._backend = BACKENDS[settings.backend]
-        self._likelihood = LIKELIHOODS[settings.likelihood]
-        self._likelihood_parameters = self._likelihood.parameters(settings.likelihood_dof)
+        likelihood = LIKELIHOODS[settings.likelihood]
+        self._likelihood_parameters = likelihood.parameters(settings.likelihood_dof)
+        self._likelihood_scale = likelihood.scale(settings.likelihood_dof)
         self._state_rows = CML_LAYOUT.state_rows(self.state_names)
         self.events: list[FilterEvent] = []
         self._grid_args = weight_grid(magnetic_map, grid_dtype).kernel_args()
@@ -307,8 +308,7 @@ class MagneticParticleFilter:
         if not readings.size:
             return
         state, rows = self._state, _ROWS
-        scale = self._likelihood.scale(parameters.dof)
-        backend.log_likelihood(parameters, scale, state[rows.x],
+        backend.log_likelihood(parameters, self._likelihood_scale, state[rows.x],
                                state[rows.y], state[rows.cos_gamma], state[rows.sin_gamma], rel,
                                readings, factors, *self._grid_args, self._log_likelihood)
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights
