@@ -68,8 +68,10 @@ rel = rng.normal(0.0, 100.0, (7, 2))
 readings = rng.normal(0.0, 50.0, 7)
 out = np.empty(m)
 from coopnav.estimation.likelihoods import Gaussian
+from coopnav.estimation.offsets import no_offsets
 kernels.log_likelihood(Gaussian(), 1.0, x, y, trig[2], trig[3], rel, readings,
-                       np.full(7, 0.02), values, 60, 6, 0.0, 0.0, 0.1, 0.1, out)
+                       np.full(7, 0.02), *no_offsets(m, 7), values, 60, 6, 0.0, 0.0, 0.1, 0.1,
+                       out)
 from coopnav.estimation._normalize import normalize_in_place
 state = np.vstack([x, y, heading, gamma, trig])
 weights, means = np.empty(m), np.empty(8)

@@ -56,6 +56,9 @@ class ScenarioConfig(Section):
     n_uavs: int = Field(8, ge=1, le=1024, description="group size (paper baseline 8)")
     duration_s: float = Field(3600.0, gt=0, description="flight time after GNSS loss, s")
     tracked_uav: int = Field(0, ge=0, description="UAV whose error is reported, 0-based")
+    calibration_s: float = Field(
+        0.0, ge=0, le=86400, description="GNSS-aided flight before GNSS loss, in which the "
+        "filters learn the magnetic offsets (filter.offsets = estimated), s; 0: none")
 
 
 class TrajectoryConfig(Section):
@@ -192,6 +195,11 @@ class MapConfig(Section):
     path: Path | None = Field(None, description="map file; none: the synthetic default map")
     altitude_m: float = Field(305.0, ge=0, description="flight altitude above ground")
     projection: Literal["tmerc", "utm"] = "tmerc"
+    error_std_nt: float = Field(
+        0.0, ge=0, description="std of the navigation map's error, as its maker states it, nT; "
+        "with filter.offsets = estimated a state per UAV (docs/method.md section 9)")
+    error_correlation_m: float = Field(
+        2000.0, gt=0, description="correlation length of the navigation map's error, m")
     truth: TruthMapConfig = Field(default_factory=TruthMapConfig)
 
 
@@ -279,6 +287,22 @@ class FilterConfig(Section):
         "numpy (the same numbers within 1e-9, slower; for trying a model out)",
         json_schema_extra=lambda schema: _list_choices(schema, "backend"),
     )
+    offsets: Literal["none", "estimated"] = Field(
+        "none", description="magnetic offsets of the readings (magnetometer bias and drift, "
+        "map error): none (the paper) or estimated per UAV in the particle filter, "
+        "Rao-Blackwellized (docs/method.md section 9)")
+    offset_sigma_nt: float = Field(
+        30.0, ge=0, description="with offsets = estimated: prior std of each UAV's own "
+        "magnetometer offset, nT")
+    offset_common_sigma_nt: float = Field(
+        30.0, ge=0, description="with offsets = estimated: prior std of the group's common "
+        "offset (the map's level), nT")
+    offset_walk_nt: float = Field(
+        0.02, ge=0, description="with offsets = estimated: random-walk density of each UAV's "
+        "own offset (drift), nT/sqrt(s)")
+    offset_common_walk_nt: float = Field(
+        0.02, ge=0, description="with offsets = estimated: random-walk density of the common "
+        "offset, nT/sqrt(s)")
 
     @field_validator("resampling", "likelihood", "backend")
     @classmethod
@@ -287,6 +311,13 @@ class FilterConfig(Section):
         if value not in choices:
             raise ValueError(f"choose one of {', '.join(choices)}")
         return value
+
+    @model_validator(mode="after")
+    def _offsets_need_gaussian(self) -> FilterConfig:
+        if self.offsets == "estimated" and self.likelihood != "gaussian":
+            raise ValueError("offsets = estimated needs likelihood = gaussian (the offsets' "
+                             f"Kalman part is Gaussian), not {self.likelihood!r}")
+        return self
 
 
 class RangeOutliers(Section):
@@ -325,9 +356,13 @@ class RangeBias(Section):
 
 
 class MagneticBias(Section):
-    """A magnetometer error growing in time: ``bias_nt + drift_ntps * t`` (t from GNSS loss)."""
+    """A magnetometer error growing in time: ``bias_nt + u + drift_ntps * t`` (t from GNSS
+    loss, ``u`` uniform in [0, ``random_nt``], drawn per magnetometer)."""
 
     bias_nt: float = Field(0.0, description="constant error, nT")
+    random_nt: float = Field(
+        0.0, ge=0, description="each magnetometer's constant error gains a draw uniform in "
+        "[0, random_nt], nT")
     drift_ntps: float = Field(0.0, description="drift, nT/s")
     uavs: list[int] = Field(default_factory=list, description="magnetometers hit; empty: all")
 

@@ -20,6 +20,7 @@ STREAM_KEYS = {
     "filter": 8,
     "range_faults": 9,
     "mag_faults": 10,
+    "calibration": 11,
 }
 
 

@@ -98,7 +98,7 @@ class SensorFaults:
     mag_outlier_uavs: NDArray[np.bool_]
     mag_dropout: NDArray[np.bool_]
     mag_dropout_uavs: NDArray[np.bool_]
-    mag_bias_nt: float
+    mag_bias_nt: NDArray[np.float64]
     mag_drift_ntps: float
     mag_bias_uavs: NDArray[np.bool_]
     #: Whether any range (magnetometer) fault is on: a fault-free trial skips the arithmetic.
@@ -110,16 +110,18 @@ class SensorFaults:
         object.__setattr__(self, "affects_ranges",
                            bool(self.range_outlier_m.any() or self.range_bias_m != 0))
         object.__setattr__(self, "affects_magnetic", bool(
-            self.mag_outlier_nt.any() or self.mag_dropout.any() or self.mag_bias_nt != 0
+            self.mag_outlier_nt.any() or self.mag_dropout.any() or self.mag_bias_nt.any()
             or self.mag_drift_ntps != 0))
 
     @classmethod
     def draw(cls, config: FaultsConfig, n_uavs: int, n_radio: int, n_mag: int,
              range_rng: np.random.Generator, mag_rng: np.random.Generator) -> SensorFaults:
         """Outlier sizes (``sigma`` times Student-t) where a uniform draw falls below the rate,
-        and dropouts likewise; a fault of rate 0 draws nothing."""
+        dropouts likewise, and each magnetometer's random bias; a fault of rate 0 draws
+        nothing."""
         ranges, outliers, dropouts = config.range_outliers, config.mag_outliers, \
             config.mag_dropouts
+        bias = config.mag_bias
         return cls(
             range_outlier_m=_outliers(range_rng, ranges.rate, ranges.sigma_m, ranges.dof,
                                       (n_radio, n_uavs)),
@@ -133,10 +135,16 @@ class SensorFaults:
             mag_dropout=(mag_rng.spawn(1)[0].random((n_mag, n_uavs)) < dropouts.rate
                          if dropouts.rate > 0 else np.zeros((n_mag, n_uavs), dtype=bool)),
             mag_dropout_uavs=_uav_mask(dropouts.uavs, n_uavs),
-            mag_bias_nt=config.mag_bias.bias_nt,
-            mag_drift_ntps=config.mag_bias.drift_ntps,
-            mag_bias_uavs=_uav_mask(config.mag_bias.uavs, n_uavs),
+            # Spawned after the dropouts' generator: their numbers do not move either.
+            mag_bias_nt=bias.bias_nt + (mag_rng.spawn(1)[0].uniform(0.0, bias.random_nt, n_uavs)
+                                        if bias.random_nt > 0 else np.zeros(n_uavs)),
+            mag_drift_ntps=bias.drift_ntps,
+            mag_bias_uavs=_uav_mask(bias.uavs, n_uavs),
         )
+
+    def mag_offset_nt(self, time_s: float) -> NDArray[np.float64]:
+        """``(N,)`` every magnetometer's bias and drift at ``time_s`` from GNSS loss, nT."""
+        return np.where(self.mag_bias_uavs, self.mag_bias_nt + self.mag_drift_ntps * time_s, 0.0)
 
     def apply_to_ranges(self, step: int, pairs: NDArray[np.int64],
                         ranges_m: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -158,7 +166,7 @@ class SensorFaults:
         if not self.affects_magnetic:
             return readings_nt
         faulty = readings_nt + np.where(self.mag_outlier_uavs, self.mag_outlier_nt[step], 0.0) \
-            + np.where(self.mag_bias_uavs, self.mag_bias_nt + self.mag_drift_ntps * time_s, 0.0)
+            + self.mag_offset_nt(time_s)
         faulty[self.mag_dropout[step] & self.mag_dropout_uavs] = np.nan
         return np.asarray(faulty)
 

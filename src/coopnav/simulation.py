@@ -15,6 +15,7 @@ from coopnav.comms import CommsNetwork, Schedule, make_entries, make_schedule
 from coopnav.config import Config
 from coopnav.errors import CoopnavError
 from coopnav.estimation import CooperativeEstimator, DeadReckoning, Estimator, Exchange
+from coopnav.estimation.offsets import Calibration
 from coopnav.maps import MagneticMap
 from coopnav.seeding import stream
 from coopnav.sensors import SensorFaults, SensorModel, measure_magnetic, measure_ranges
@@ -53,6 +54,10 @@ class TrialRecord:
     UAV's position ``(R, N, 2)`` at its filter time, and the particle filters' effective
     sample size (NaN where no filter runs), the count of ranges that reached the tracked
     UAV's EKF, and of those its innovation gate rejected (``filter.range_gate_probability``);
+    with ``filter.offsets = estimated``, ``(R, N)`` the tracked UAV's filter's estimate of each
+    UAV's magnetometer offset and its sigma (``offset_nt``, ``offset_sigma_nt``), of the map
+    part likewise (``map_offset_*``, NaN without map states), and the true magnetometer offset
+    (``true_offset_nt``: ``faults.mag_bias``), all ``None`` otherwise;
     at the end, ``ranges_by_pair`` ``(N, N)``: the ranges of each pair i < j its EKF used
     (``None`` without an EKF). ``lost_at_s``
     ``(N,)``: when each UAV was lost (``faults.uav_loss``), inf if never; from then on it
@@ -85,6 +90,11 @@ class TrialRecord:
     rejected_ranges: NDArray[np.int64]
     lost_at_s: NDArray[np.float64]
     ranges_by_pair: NDArray[np.int64] | None = None
+    offset_nt: NDArray[np.float64] | None = None
+    offset_sigma_nt: NDArray[np.float64] | None = None
+    map_offset_nt: NDArray[np.float64] | None = None
+    map_offset_sigma_nt: NDArray[np.float64] | None = None
+    true_offset_nt: NDArray[np.float64] | None = None
     wall_time_s: float = 0.0
     events: list[tuple[int, float, str]] = field(default_factory=list)
     snapshots: list[Snapshot] = field(default_factory=list)
@@ -97,12 +107,14 @@ class TrialRecord:
 
 def make_estimator(config: Config, initial_poses: NDArray[np.float64], world: World,
                    sensors: SensorModel, network: CommsNetwork, seed: int | np.random.SeedSequence,
-                   odometry_dt_s: float, radio_dt_s: float) -> Estimator:
-    """The estimator named by ``config.estimator``, started from the known initial poses."""
+                   odometry_dt_s: float, radio_dt_s: float,
+                   calibration: Calibration | None = None) -> Estimator:
+    """The estimator named by ``config.estimator``, started from the known initial poses (and
+    the readings of the calibration before GNSS loss, if any)."""
     if config.estimator == "dead-reckoning":
         return DeadReckoning(initial_poses)
     return CooperativeEstimator(config, world.navigation, initial_poses, sensors, network,
-                                stream(seed, "filter"), odometry_dt_s, radio_dt_s)
+                                stream(seed, "filter"), odometry_dt_s, radio_dt_s, calibration)
 
 
 def run_trial(config: Config, seed: int | np.random.SeedSequence,
@@ -161,22 +173,37 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
                            silence_timeout_steps=silence_timeout_steps(config, radio_dt))
 
     start = np.column_stack([lanes.start_xy_m, np.zeros(n)])
-    truth = start.copy()
-    truth[:, :2] += stream(seed, "start").normal(0.0, config.trajectory.start_sigma_m, (n, 2))
+    start_error = stream(seed, "start").normal(0.0, config.trajectory.start_sigma_m, (n, 2))
+    max_steer = np.deg2rad(config.vehicle.max_steer_deg)
+    calibration = None
+    if config.scenario.calibration_s > 0:
+        truth, calibration = _calibrate(config, world, lanes, start, sensors, faults, seed, dt,
+                                        mag_every, max_steer)
+        start = truth.copy()
+        start[:, :2] -= start_error
+    else:
+        truth = start.copy()
+        truth[:, :2] += start_error
+    # The reference speeds' clock runs from the start of the flight, calibration included.
+    clock_s = config.scenario.calibration_s
     initial = believed_start(config, start)
     estimator = make_estimator(config, initial, world, sensors, network, seed, dt,
-                               dt * radio_every)
+                               dt * radio_every, calibration)
     baseline = estimator if isinstance(estimator, DeadReckoning) else DeadReckoning(initial)
     record = _empty_record(config, seed, schedule, lanes, sensors, dt, n_steps, n_radio)
     record.lost_at_s = lost_at
+    if config.estimator == "cooperative" and config.filter.offsets == "estimated":
+        for name in ("offset_nt", "offset_sigma_nt", "map_offset_nt", "map_offset_sigma_nt",
+                     "true_offset_nt"):
+            setattr(record, name, np.full((n_radio, n), np.nan))
     down = np.zeros(n, dtype=bool)
     record.truth[0], record.estimate[0], record.dead_reckoning[0] = truth, initial, initial
-    max_steer = np.deg2rad(config.vehicle.max_steer_deg)
     snapshot_steps = set(np.linspace(0, n_radio - 1, config.output.particle_snapshots)
                          .round().astype(int).tolist()) if n_radio else set()
     for k in range(1, n_steps + 1):
         steer = steering(estimator.poses(), lanes.lane_y_m, config.controller, max_steer)
-        speed = np.minimum(lanes.speed_mps((k - 1) * dt), config.vehicle.max_speed_mps)
+        speed = np.minimum(lanes.speed_mps(clock_s + (k - 1) * dt),
+                           config.vehicle.max_speed_mps)
         turn_rate = yaw_rate(speed, steer, config.vehicle.wheelbase_m)
         if config.faults.uav_loss:
             speed = np.where(down, 0.0, speed)
@@ -214,6 +241,8 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
                 record.yaw_rate_measured_rps[interval].mean(axis=0),
                 record.range_m[r], magnetic, record.partner[r]))
             record.lag_steps[r] = np.where(down, -1, network.lag())
+            if record.true_offset_nt is not None:
+                record.true_offset_nt[r] = faults.mag_offset_nt(k * dt)
             estimator.on_exchange(Exchange(r, pairs, ranges, magnetic))
             for name, values in estimator.diagnostics().items():
                 getattr(record, name)[r] = values
@@ -227,6 +256,36 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
     record.ranges_by_pair = estimator.ranges_by_pair()
     record.wall_time_s = time.perf_counter() - started
     return record
+
+
+def _calibrate(config: Config, world: World, lanes: ReferenceLanes, start: NDArray[np.float64],
+               sensors: SensorModel, faults: SensorFaults, seed: int | np.random.SeedSequence,
+               dt: float, mag_every: int, max_steer: float
+               ) -> tuple[NDArray[np.float64], Calibration]:
+    """Fly ``scenario.calibration_s`` from ``start`` with GNSS (the controller steers on the
+    truth), the magnetometers sampling the truth map with their noise and their bias and
+    drift (at negative times from GNSS loss; outliers and dropouts are not drawn for it).
+    Returns the true poses at GNSS loss and the readings with the GNSS positions (truth plus
+    ``trajectory.start_sigma_m`` noise) for the filters to learn the offsets from."""
+    n = config.scenario.n_uavs
+    n_steps = round(config.scenario.calibration_s / dt)
+    rng = stream(seed, "calibration")
+    truth = start.copy()
+    times, positions, readings = [], [], []
+    for k in range(1, n_steps + 1):
+        steer = steering(truth, lanes.lane_y_m, config.controller, max_steer)
+        speed = np.minimum(lanes.speed_mps((k - 1) * dt), config.vehicle.max_speed_mps)
+        truth = advance(truth, speed, yaw_rate(speed, steer, config.vehicle.wheelbase_m), dt)
+        if k % mag_every == 0:
+            time_s = (k - n_steps) * dt
+            noise = rng.standard_normal(n) * sensors.sigma_mag_nt
+            times.append(time_s)
+            readings.append(measure_magnetic(world.truth, truth, noise)
+                            + faults.mag_offset_nt(time_s))
+            positions.append(truth[:, :2] + rng.normal(0.0, config.trajectory.start_sigma_m,
+                                                       (n, 2)))
+    return truth, Calibration(np.array(times), np.array(positions).reshape(-1, n, 2),
+                              np.array(readings).reshape(-1, n))
 
 
 def outage_steps(config: Config, radio_dt_s: float) -> list[tuple[int, int, list[int]]]:

@@ -94,12 +94,14 @@ def check_flight_fits(config: Config, magnetic_map: MagneticMap, key: str) -> No
     """Refuse a map smaller than the flight, naming the config key to change."""
     x0, x1, y0, y1 = magnetic_map.extent_m
     traj = config.trajectory
-    need_east = traj.start_margin_m + max_along_track_m(traj, config.scenario.duration_s) \
+    flown_s = config.scenario.calibration_s + config.scenario.duration_s
+    need_east = traj.start_margin_m + max_along_track_m(traj, flown_s) \
         + EAST_MARGIN_M
     need_north = (config.scenario.n_uavs - 1) * traj.lane_spacing_m + 2 * LATERAL_MARGIN_M
     if need_east > x1 - x0 or need_north > y1 - y0:
         raise CoopnavError(
             f"{key}: the flight needs {need_east / 1e3:.1f} km east by {need_north / 1e3:.1f} km "
             f"north but the map ({magnetic_map.source}) is {(x1 - x0) / 1e3:.1f} km by "
-            f"{(y1 - y0) / 1e3:.1f} km; use a larger map or a shorter scenario.duration_s"
+            f"{(y1 - y0) / 1e3:.1f} km; use a larger map or a shorter scenario.duration_s "
+            "(or scenario.calibration_s)"
         )

@@ -23,16 +23,19 @@ def test_usable_readings_match_the_mask(seed):
     sigma[rng.random(n) < 0.15] = 0.0
     sigma[rng.random(n) < 0.1] = np.nan
     used = np.isfinite(readings) & np.isfinite(rel).all(axis=1) & (sigma > 0)
-    got_rel, got_readings, got_sigma = usable_readings(rel, readings, sigma)
+    got_rel, got_readings, got_sigma, got_uavs = usable_readings(rel, readings, sigma)
     np.testing.assert_array_equal(got_rel, rel[used])
     np.testing.assert_array_equal(got_readings, readings[used])
     np.testing.assert_array_equal(got_sigma, sigma[used])
+    np.testing.assert_array_equal(got_uavs, np.flatnonzero(used))
     assert got_rel.flags.c_contiguous
 
 
 def test_no_usable_reading_gives_empty_arrays():
-    rel, readings, sigma = usable_readings(np.zeros((3, 2)), np.full(3, np.nan), np.ones(3))
+    rel, readings, sigma, uavs = usable_readings(np.zeros((3, 2)), np.full(3, np.nan),
+                                                 np.ones(3))
     assert rel.shape == (0, 2) and readings.shape == (0,) and sigma.shape == (0,)
+    assert uavs.shape == (0,)
 
 
 @pytest.mark.parametrize("likelihood", [Gaussian(), StudentT(4.0), StudentT(0.7)])
@@ -45,8 +48,10 @@ def test_weighing_factors_are_the_likelihoods_in_numpy(likelihood):
     sigma = rng.uniform(0.5, 3.0, 9)
     readings[[1, 5]] = np.nan
     sigma[7] = 0.0
-    got_rel, got_readings, factors = weighing_inputs(rel, readings, sigma, 1.7, likelihood)
-    used_rel, used_readings, used_sigma = usable_readings(rel, readings, sigma)
+    got_rel, got_readings, factors, uavs = weighing_inputs(rel, readings, sigma, 1.7,
+                                                           likelihood)
+    used_rel, used_readings, used_sigma, used_uavs = usable_readings(rel, readings, sigma)
+    np.testing.assert_array_equal(uavs, used_uavs)
     np.testing.assert_array_equal(got_rel, used_rel)
     np.testing.assert_array_equal(got_readings, used_readings)
     scaled = 1.7 * used_sigma
@@ -54,7 +59,7 @@ def test_weighing_factors_are_the_likelihoods_in_numpy(likelihood):
     expected = 0.5 / scaled**2 if isinstance(likelihood, Gaussian) else 1.0 / (nu * scaled**2)
     np.testing.assert_array_equal(factors, expected)
     assert factors.size == 6
-    for got, numpy in zip((got_rel, got_readings, factors),
+    for got, numpy in zip((got_rel, got_readings, factors, uavs),
                           reference.weighing_inputs(rel, readings, sigma, 1.7, likelihood),
                           strict=True):
         np.testing.assert_array_equal(got, numpy)

@@ -9,6 +9,7 @@ from scipy import stats
 from coopnav.estimation import _vector_math, kernels, reference
 from coopnav.estimation._weight_grid import weight_grid
 from coopnav.estimation.likelihoods import LIKELIHOODS
+from coopnav.estimation.offsets import no_offsets
 from coopnav.maps import MagneticMap, synthetic_map
 
 N_UAVS = 16
@@ -71,7 +72,8 @@ def weigh(module, likelihood, dof, args, padded):
     """``module.log_likelihood`` (kernels or reference) of ``likelihood`` on ``args``
     (x, y, cos and sin of gamma, relative positions, readings, factors)."""
     out = np.empty(args[0].size)
-    module.log_likelihood(likelihood.parameters(dof), likelihood.scale(dof), *args, *padded, out)
+    module.log_likelihood(likelihood.parameters(dof), likelihood.scale(dof), *args,
+                          *no_offsets(args[0].size, args[5].size), *padded, out)
     return out
 
 

@@ -15,6 +15,7 @@ from coopnav.config import resolve_config
 from coopnav.estimation import kernels, reference
 from coopnav.estimation._weight_grid import weight_grid
 from coopnav.estimation.likelihoods import LIKELIHOODS
+from coopnav.estimation.offsets import no_offsets
 
 METHOD = Path(__file__).resolve().parents[2] / "docs" / "method.md"
 
@@ -47,7 +48,7 @@ def test_the_example_weighs_by_the_laplace_density(laplace, navigation_map):
     readings = np.array([20.0, -35.0, 60.0])
     sigma = np.array([10.0, 5.0, 20.0])
     factors = np.array([laplace.factor(s, 0.0) for s in sigma])
-    args = (px, py, np.ones(700), np.zeros(700), rel, readings, factors,
+    args = (px, py, np.ones(700), np.zeros(700), rel, readings, factors, *no_offsets(700, 3),
             *weight_grid(navigation_map).kernel_args())
     got, numpy = np.empty(700), np.empty(700)
     kernels.log_likelihood(laplace.parameters(), laplace.scale(0.0), *args, got)

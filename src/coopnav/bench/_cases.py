@@ -38,6 +38,7 @@ from coopnav.estimation import (
 )
 from coopnav.estimation._weight_grid import WeightGrid, weight_grid
 from coopnav.estimation.likelihoods import LIKELIHOODS
+from coopnav.estimation.offsets import no_offsets
 from coopnav.maps import KernelGrid
 from coopnav.maps._interp import BILINEAR, interpolate_points
 
@@ -310,13 +311,14 @@ class WeightInputs(NamedTuple):
 
     def weigh(self, grid: WeightGrid, out: NDArray[np.float64]) -> Callable[[], None]:
         """A call of the weight kernel on these inputs and ``grid``, into ``out``."""
-        args = grid.kernel_args()
+        args = (*no_offsets(self.px.size, self.readings.size), *grid.kernel_args())
         return lambda: kernels.log_likelihood(GAUSSIAN.parameters(), 1.0, *self, *args, out)
 
     def numpy_reference(self, grid: WeightGrid) -> NDArray[np.float64]:
         """The weight kernel's result on these inputs and ``grid`` from its NumPy reference."""
         expected = np.empty(self.px.size)
-        reference.log_likelihood(GAUSSIAN.parameters(), 1.0, *self, *grid.kernel_args(),
+        args = (*no_offsets(self.px.size, self.readings.size), *grid.kernel_args())
+        reference.log_likelihood(GAUSSIAN.parameters(), 1.0, *self, *args,  # type: ignore[arg-type]
                                  expected)
         return expected
 

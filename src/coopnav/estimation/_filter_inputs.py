@@ -78,8 +78,9 @@ def usable_readings(rel_xy, readings, sigma):
 
     Returns
     -------
-    rel_xy, readings, sigma
-        The usable ones, in order, as new contiguous arrays ``(K, 2)``, ``(K,)``, ``(K,)``.
+    rel_xy, readings, sigma, uavs
+        The usable ones, in order, as new contiguous arrays ``(K, 2)``, ``(K,)``, ``(K,)``,
+        and ``(K,)`` int64 the UAV of each.
     """
     n = readings.size
     keep = np.empty(n, dtype=np.bool_)
@@ -90,6 +91,7 @@ def usable_readings(rel_xy, readings, sigma):
     used_rel = np.empty((count, 2))
     used_readings = np.empty(count)
     used_sigma = np.empty(count)
+    uavs = np.empty(count, dtype=np.int64)
     k = 0
     for j in range(n):
         if keep[j]:
@@ -97,8 +99,9 @@ def usable_readings(rel_xy, readings, sigma):
             used_rel[k, 1] = rel_xy[j, 1]
             used_readings[k] = readings[j]
             used_sigma[k] = sigma[j]
+            uavs[k] = j
             k += 1
-    return used_rel, used_readings, used_sigma
+    return used_rel, used_readings, used_sigma, uavs
 
 
 @numba.njit(cache=True)
@@ -106,8 +109,8 @@ def weighing_inputs(rel_xy, readings, sigma, sigma_scale, likelihood):
     """:func:`usable_readings`, with each usable reading's likelihood factor in place of its
     sigma: ``factor(sigma_scale * sigma, dof)`` of the likelihood whose parameter record
     ``likelihood`` is (:mod:`coopnav.estimation.likelihoods`)."""
-    used_rel, used_readings, used_sigma = usable_readings(rel_xy, readings, sigma)
+    used_rel, used_readings, used_sigma, uavs = usable_readings(rel_xy, readings, sigma)
     factors = np.empty(used_sigma.size)
     for k in range(used_sigma.size):
         factors[k] = reading_factor(likelihood, sigma_scale * used_sigma[k])
-    return used_rel, used_readings, factors
+    return used_rel, used_readings, factors, uavs

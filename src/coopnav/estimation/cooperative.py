@@ -32,6 +32,7 @@ from coopnav.estimation._placement import place_group
 from coopnav.estimation.base import Exchange
 from coopnav.estimation.dead_reckoning import motion_model
 from coopnav.estimation.ekf import RangingEKF, authors_range_sigma, authors_state_noise
+from coopnav.estimation.offsets import Calibration, OffsetModel, calibrate
 from coopnav.estimation.particle import MagneticParticleFilter, ParticleFilterSettings
 from coopnav.maps import MagneticMap
 from coopnav.sensors import SensorModel
@@ -84,6 +85,10 @@ class CooperativeEstimator:
         The generator of the particle filters' noise (one child per filter).
     odometry_dt_s, radio_dt_s
         Odometry and radio step lengths, s.
+    calibration
+        Readings taken with GNSS before its loss; with ``filter.offsets = estimated`` the
+        particle filters start from the offsets they give
+        (:func:`coopnav.estimation.offsets.calibrate`).
     """
 
     name = "cooperative"
@@ -91,7 +96,7 @@ class CooperativeEstimator:
     def __init__(self, config: Config, navigation_map: MagneticMap,
                  initial_poses: NDArray[np.float64], sensors: SensorModel,
                  network: CommsNetwork, rng: np.random.Generator, odometry_dt_s: float,
-                 radio_dt_s: float) -> None:
+                 radio_dt_s: float, calibration: Calibration | None = None) -> None:
         n = config.scenario.n_uavs
         self.n = n
         self.tracked = config.scenario.tracked_uav
@@ -119,10 +124,16 @@ class CooperativeEstimator:
         self._ekf = dict.fromkeys(self.filtering, shared)
         generators = rng.spawn(len(self.filtering))
         settings = ParticleFilterSettings.from_config(config.filter)
+        offsets = OffsetModel.from_config(config) if config.filter.offsets == "estimated" \
+            else None
+        prior = None
+        if offsets is not None and calibration is not None:
+            prior = calibrate(offsets, navigation_map, calibration,
+                              config.filter.likelihood_sigma_scale * sensors.sigma_mag_nt)
         self._pf = {i: MagneticParticleFilter(
             navigation_map, settings, initial_poses[i], initial_sigma_xy_m=start_sigma,
             initial_sigma_heading_rad=heading_sigma, rng=generator, with_gamma=n > 1,
-            initial_sigma_gamma_rad=heading_sigma)
+            initial_sigma_gamma_rad=heading_sigma, offsets=offsets, offset_prior=prior)
             for i, generator in zip(self.filtering, generators, strict=True)}
         if config.filter.ekf_noise == "authors":
             self._state_noise: NDArray[np.float64] | None = authors_state_noise(
@@ -204,13 +215,36 @@ class CooperativeEstimator:
 
     def diagnostics(self) -> dict[str, NDArray[np.float64] | NDArray[np.int64]]:
         """Filter outputs at filter time and their steps, the tracked UAV's CRL estimate of
-        every UAV's position (at the tracked UAV's filter step), the ESS, and the ranges the
-        tracked UAV's EKF has used and rejected so far."""
+        every UAV's position (at the tracked UAV's filter step), the ESS, the ranges the
+        tracked UAV's EKF has used and rejected so far, and with estimated offsets its
+        particle filter's estimate of every UAV's offsets (:meth:`offsets`)."""
         t = self.tracked
-        return {"filter_estimate": self.filter_poses, "filter_radio_step": self.filter_steps,
-                "crl_xy_m": self._ekf[t].poses[:, :2], "ess": self.ess(),
-                "ranges_used": np.array(self._ranges_used.sum(), dtype=np.int64),
-                "rejected_ranges": np.array(self._ekf[t].rejected_ranges, dtype=np.int64)}
+        out: dict[str, NDArray[np.float64] | NDArray[np.int64]] = {
+               "filter_estimate": self.filter_poses, "filter_radio_step": self.filter_steps,
+               "crl_xy_m": self._ekf[t].poses[:, :2], "ess": self.ess(),
+               "ranges_used": np.array(self._ranges_used.sum(), dtype=np.int64),
+               "rejected_ranges": np.array(self._ekf[t].rejected_ranges, dtype=np.int64)}
+        offsets = self.offsets()
+        if offsets is not None:
+            out.update(offsets)
+        return out
+
+    def offsets(self) -> dict[str, NDArray[np.float64]] | None:
+        """The tracked UAV's particle filter's offsets per UAV, nT: ``offset_nt`` and
+        ``offset_sigma_nt`` (the magnetometer part), ``map_offset_nt`` and
+        ``map_offset_sigma_nt`` (the map part, NaN without map states); None without
+        offsets."""
+        pf = self._pf[self.tracked]
+        if pf.offsets is None:
+            return None
+        mean, covariance = pf.offset_estimate()
+        sigma = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+        n = self.n
+        nan = np.full(n, np.nan)
+        with_map = pf.offsets.with_map
+        return {"offset_nt": mean[:n], "offset_sigma_nt": sigma[:n],
+                "map_offset_nt": mean[n:] if with_map else nan,
+                "map_offset_sigma_nt": sigma[n:] if with_map else nan}
 
     def ranges_by_pair(self) -> NDArray[np.int64] | None:
         """``(N, N)``: the ranges of each pair (i < j, upper triangle) that reached the tracked

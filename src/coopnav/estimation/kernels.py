@@ -28,15 +28,23 @@ BLOCK = 512
 
 @numba.njit(parallel=True, nogil=True, cache=True)
 def log_likelihood(likelihood, scale, px, py, cos_gamma, sin_gamma, rel_xy, readings, factors,
-                   values, columns, shift, x0, y0, inv_dx, inv_dy, out):
+                   offsets, offset_states, gains, offsets_out, values, columns, shift, x0, y0,
+                   inv_dx, inv_dy, out):
     """Log-likelihood of the group's magnetic readings for every particle, into ``out``.
 
-    ``out[p] = -scale * sum_j cost(t_j - map(p_j), factors[j])`` with UAV j predicted at
+    ``out[p] = -scale * sum_j cost(t_j - map(p_j) - b_pj, factors[j])`` with UAV j predicted at
     ``p_j = (x_p, y_p) + Rot(gamma_p) r_j`` (Yang et al., 2020, section III.C, eqs. 15 and 18
     in the order of the paper's source), bilinear on the map, the likelihood's constant
     dropped (it is the same for every particle). ``cost`` is the residual term of the
     likelihood whose parameter record ``likelihood`` is (:mod:`coopnav.estimation.likelihoods`),
     inlined into the loop: one compiled kernel per likelihood.
+
+    ``b_pj`` is the particle's estimate of reading j's magnetic offset
+    (:mod:`coopnav.estimation.offsets`), the sum of its offset means ``offset_states[j]``,
+    taken after readings ``0..j-1``: each reading's innovation ``e`` moves the particle's
+    means by ``gains[j] e`` (the shared Kalman gain). The means after every reading go to
+    ``offsets_out``. Without offset states (``S = 0``) ``b_pj = 0`` and the loops over them
+    are empty: eq. 18 as it is.
 
     Within a block of particles the UAV loop is outside and the particle loop inside,
     branch-free, so the compiler vectorizes it (gathering the four map nodes of each point).
@@ -59,6 +67,15 @@ def log_likelihood(likelihood, scale, px, py, cos_gamma, sin_gamma, rel_xy, read
         ``(N,)`` magnetometer readings (nT); a NaN reading is skipped.
     factors
         ``(N,)`` each reading's ``factor`` of the likelihood.
+    offsets
+        ``(S, M)`` each particle's offset means before the readings (``S`` may be 0).
+    offset_states
+        ``(N, parts)`` int64: the offset states whose sum is each reading's offset.
+    gains
+        ``(N, S)`` the Kalman gain of each reading
+        (:func:`coopnav.estimation.offsets.sequential_gains`).
+    offsets_out
+        ``(S, M)`` output: the offset means after the readings.
     values, columns, shift, x0, y0, inv_dx, inv_dy
         The map grid as :func:`coopnav.estimation._weight_grid.weight_grid` lays it out
         (:meth:`~coopnav.estimation._weight_grid.WeightGrid.kernel_args`): ``(ny, 2**shift)``
@@ -79,11 +96,16 @@ def log_likelihood(likelihood, scale, px, py, cos_gamma, sin_gamma, rel_xy, read
     # Rows 2**shift apart: the node's row offset is a shift, not a vector multiply.
     row_shift = np.uint64(shift)
     row = np.uint64(1) << row_shift
+    n_offsets = offsets.shape[0]
+    parts = offset_states.shape[1]
     for b in numba.prange((m + BLOCK - 1) // BLOCK):
         start = b * BLOCK
         size = min(BLOCK, m - start)
         total = np.zeros(size)
         outside = np.zeros(size)
+        b_hat = offsets[:, start:start + size].copy()
+        offset = np.zeros(size)
+        innovation = np.empty(size)
         # Block-local copies: the compiler then knows they alias nothing and vectorizes the
         # loop below (views of the inputs made it two and a half times slower).
         cos_g = np.empty(size)
@@ -105,6 +127,11 @@ def log_likelihood(likelihood, scale, px, py, cos_gamma, sin_gamma, rel_xy, read
             rx_v = rel_xy[j, 0] * inv_dy
             ry_v = rel_xy[j, 1] * inv_dy
             factor = factors[j]
+            offset[:] = 0.0
+            for part in range(parts):
+                state = offset_states[j, part]
+                for q in range(size):
+                    offset[q] += b_hat[state, q]
             for q in range(size):
                 u = u0[q] + cos_g[q] * rx_u - sin_g[q] * ry_u
                 v = v0[q] + sin_g[q] * rx_v + cos_g[q] * ry_v
@@ -123,9 +150,16 @@ def log_likelihood(likelihood, scale, px, py, cos_gamma, sin_gamma, rel_xy, read
                 v11 = flat[node + row + np.uint64(1)]
                 bottom = v00 + tx * (v01 - v00)
                 top = v10 + tx * (v11 - v10)
-                residual = reading - (bottom + ty * (top - bottom))
+                residual = reading - (bottom + ty * (top - bottom)) - offset[q]
                 total[q] -= residual_cost(likelihood, residual, factor)
                 outside[q] += 0.0 if inside else 1.0
+                # Off the map or on a hole the particle's weight is 0: its means stay finite.
+                innovation[q] = residual if (inside and residual == residual) else 0.0
+            for state in range(n_offsets):
+                gain = gains[j, state]
+                for q in range(size):
+                    b_hat[state, q] += gain * innovation[q]
+        offsets_out[:, start:start + size] = b_hat
         for q in range(size):
             # A NaN node (a hole in the map) makes the total NaN: -inf as well.
             value = total[q] * scale

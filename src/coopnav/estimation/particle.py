@@ -28,8 +28,9 @@ from numpy.typing import ArrayLike, NDArray
 from coopnav.estimation._weight_grid import weight_grid
 from coopnav.estimation.backends import BACKENDS
 from coopnav.estimation.likelihoods import LIKELIHOODS
+from coopnav.estimation.offsets import OffsetModel, sequential_gains, time_update
 from coopnav.estimation.resampling import RESAMPLERS
-from coopnav.estimation.state import CML_LAYOUT
+from coopnav.estimation.state import CML_LAYOUT, StateLayout
 
 if TYPE_CHECKING:
     from coopnav.config import FilterConfig
@@ -63,18 +64,20 @@ class _Rows(NamedTuple):
     sin_gamma: int
     #: cos and sin of heading, then of gamma (the propagation keeps all four).
     trig: slice
+    #: The magnetic offsets' means (none without offset states).
+    offsets: slice
 
 
-def _rows() -> _Rows:
-    row = CML_LAYOUT.row
+def _rows(layout: StateLayout, offsets: tuple[str, ...]) -> _Rows:
+    row = layout.row
     trig = slice(row("cos_heading"), row("sin_gamma") + 1)
-    if CML_LAYOUT.rows[trig] != ("cos_heading", "sin_heading", "cos_gamma", "sin_gamma"):
+    if layout.rows[trig] != ("cos_heading", "sin_heading", "cos_gamma", "sin_gamma"):
         raise ValueError("the propagation needs heading's and gamma's cos and sin in a row")
+    first = row(offsets[0]) if offsets else 0
+    if layout.rows[first:first + len(offsets)] != offsets:
+        raise ValueError("the weights need the offset states in a row")
     return _Rows(row("x"), row("y"), row("heading"), row("gamma"), row("cos_gamma"),
-                 row("sin_gamma"), trig)
-
-
-_ROWS = _rows()
+                 row("sin_gamma"), trig, slice(first, first + len(offsets)))
 
 
 class FilterEvent(NamedTuple):
@@ -193,26 +196,42 @@ class MagneticParticleFilter:
         Sigma of the initial ``gamma``, rad (0: the group shape starts exact).
     grid_dtype
         Storage of the map grid in the likelihood kernel (float64, or float32 to halve it).
+    offsets
+        The model of the readings' magnetic offsets, estimated Rao-Blackwellized
+        (:mod:`coopnav.estimation.offsets`; the Gaussian likelihood only); None: none (eq. 18).
+    offset_prior
+        The offsets' mean ``(S,)`` and covariance ``(S, S)`` at the start (a calibration's,
+        :func:`coopnav.estimation.offsets.calibrate`); None: zero and the model's prior.
     """
 
     def __init__(self, magnetic_map: MagneticMap, settings: ParticleFilterSettings,
                  initial_pose: ArrayLike, initial_sigma_xy_m: float,
                  initial_sigma_heading_rad: float, rng: np.random.Generator, *,
                  with_gamma: bool = True, initial_sigma_gamma_rad: float = 0.0,
-                 grid_dtype: type[np.floating[Any]] = np.float64) -> None:
+                 grid_dtype: type[np.floating[Any]] = np.float64,
+                 offsets: OffsetModel | None = None,
+                 offset_prior: tuple[ArrayLike, ArrayLike] | None = None) -> None:
         pose = np.asarray(initial_pose, dtype=np.float64)
         if pose.shape != (3,) or not np.all(np.isfinite(pose)):
             raise ValueError(f"initial_pose must be 3 finite numbers, got {pose!r}")
         if min(initial_sigma_xy_m, initial_sigma_heading_rad, initial_sigma_gamma_rad) < 0:
             raise ValueError("initial sigmas must be >= 0")
+        if offsets is not None and settings.likelihood != "gaussian":
+            raise ValueError(f"estimated offsets need the gaussian likelihood, not "
+                             f"{settings.likelihood!r}")
         self.settings = settings
         self.with_gamma = with_gamma
         self.n_states = 4 if with_gamma else 3
+        self.offsets = offsets
+        names = () if offsets is None else offsets.names
+        self._layout = CML_LAYOUT if offsets is None else StateLayout(
+            linear=(*CML_LAYOUT.linear, *names), angles=CML_LAYOUT.angles)
+        self._rows = _rows(self._layout, names)
         self._backend = BACKENDS[settings.backend]
         likelihood = LIKELIHOODS[settings.likelihood]
         self._likelihood_parameters = likelihood.parameters(settings.likelihood_dof)
         self._likelihood_scale = likelihood.scale(settings.likelihood_dof)
-        self._state_rows = CML_LAYOUT.state_rows(self.state_names)
+        self._state_rows = self._layout.state_rows(self.state_names)
         self.events: list[FilterEvent] = []
         self._grid_args = weight_grid(magnetic_map, grid_dtype).kernel_args()
         self._rng = rng
@@ -222,11 +241,13 @@ class MagneticParticleFilter:
         self._collapse_ess = min(COLLAPSED_ESS, 0.5 * m)
         sigmas = np.array([initial_sigma_xy_m, initial_sigma_xy_m, initial_sigma_heading_rad,
                            initial_sigma_gamma_rad if with_gamma else 0.0])
-        self._state = np.empty((CML_LAYOUT.n_rows, m))
+        self._state = np.empty((self._layout.n_rows, m))
         draws = rng.standard_normal((4, m))
-        self._state[CML_LAYOUT.state_rows(CML_LAYOUT.states)] = (
+        self._state[self._layout.state_rows(CML_LAYOUT.states)] = (
             np.array([*pose, 0.0])[:, None] + sigmas[:, None] * draws)
-        CML_LAYOUT.fill_trig(self._state)
+        self._layout.fill_trig(self._state)
+        self._offset_covariance, self._offset_time_s = self._start_offsets(offset_prior)
+        self._offsets_out = np.empty((len(names), m))
         self._spare = np.empty_like(self._state)
         self._noise = np.empty((0, m))
         self._log_likelihood = np.empty(m)
@@ -268,7 +289,7 @@ class MagneticParticleFilter:
         key = np.uint64(self._rng.bit_generator.random_raw())
         self._means = None
         scale = self.settings.process_noise_scale
-        state, rows = self._state, _ROWS
+        state, rows = self._state, self._rows
         self._backend.propagate(state[rows.x], state[rows.y], state[rows.heading],
                                 state[rows.gamma], state[rows.trig], speed, yaw_rate,
                                 float(dt_s), key, scale * sigma_v_mps,
@@ -303,21 +324,24 @@ class MagneticParticleFilter:
         if rel.shape[0] != readings.size:
             raise ValueError(f"{rel.shape[0]} relative positions for {readings.size} readings")
         parameters, backend = self._likelihood_parameters, self._backend
-        rel, readings, factors = backend.weighing_inputs(
+        all_rel = rel
+        rel, readings, factors, uavs = backend.weighing_inputs(
             rel, readings, sigma, self.settings.likelihood_sigma_scale, parameters)
         if not readings.size:
             return
-        state, rows = self._state, _ROWS
+        state, rows = self._state, self._rows
+        states, gains, covariance = self._offset_gains(all_rel, uavs, sigma, time_s, factors)
         backend.log_likelihood(parameters, self._likelihood_scale, state[rows.x],
                                state[rows.y], state[rows.cos_gamma], state[rows.sin_gamma], rel,
-                               readings, factors, *self._grid_args, self._log_likelihood)
+                               readings, factors, state[rows.offsets], states, gains,
+                               self._offsets_out, *self._grid_args, self._log_likelihood)
         # The likelihood's buffer takes the new log-weights; the old ones and the old weights
         # stay for a re-spread, which resamples by them.
         log_w = self._log_likelihood
         weights = self._spare_weights
-        means = np.empty(CML_LAYOUT.n_mean_rows)
+        means = np.empty(self._layout.n_mean_rows)
         log_normalizer, ess = backend.normalize(self._log_w, log_w, weights,
-                                                self._state[:CML_LAYOUT.n_mean_rows], means)
+                                                self._state[:self._layout.n_mean_rows], means)
         if not math.isfinite(log_normalizer):
             self._respread(time_s, "no-likelihood")
             return
@@ -328,6 +352,11 @@ class MagneticParticleFilter:
         self._weights, self._spare_weights = weights, self._weights
         self._ess = ess
         self._means = means
+        if self.offsets is not None:
+            state[rows.offsets] = self._offsets_out
+            self._offset_covariance = covariance
+            # The means' offset rows are those before the readings moved them.
+            self._means = None
         if ess < self.settings.resample_threshold * self.settings.n_particles:
             self._resample_by_weight()
             if self.settings.jitter_m > 0:
@@ -340,10 +369,16 @@ class MagneticParticleFilter:
 
         Angles are circular means, in (-pi, pi].
         """
-        if self._means is None:
-            # All rows: BLAS may sum a row otherwise in a product of fewer.
-            self._means = (self._state @ self._weights)[:CML_LAYOUT.n_mean_rows]
-        return CML_LAYOUT.estimate(self._means, self.state_names)
+        return self._layout.estimate(self._weighted_means(), self.state_names)
+
+    def offset_estimate(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The offsets' weighted mean ``(S,)`` and covariance ``(S, S)`` (nT; the shared
+        Kalman covariance plus the spread of the particles' means), in the order of
+        ``offsets.names``; empty without offset states."""
+        mean = self._weighted_means()[self._rows.offsets]
+        deviation = self._state[self._rows.offsets] - mean[:, None]
+        spread = (deviation * self._weights) @ deviation.T
+        return mean, self._offset_covariance + spread
 
     def covariance(self) -> NDArray[np.float64]:
         """Weighted covariance ``(n_states, n_states)`` about :meth:`estimate` (m, rad).
@@ -385,6 +420,55 @@ class MagneticParticleFilter:
 
     # -- internals ---------------------------------------------------------------------------
 
+    def _weighted_means(self) -> NDArray[np.float64]:
+        """The weighted means of the first ``n_mean_rows`` rows, kept until the particles
+        move."""
+        if self._means is None:
+            # All rows: BLAS may sum a row otherwise in a product of fewer.
+            self._means = (self._state @ self._weights)[:self._layout.n_mean_rows]
+        return self._means
+
+    def _start_offsets(self, prior: tuple[ArrayLike, ArrayLike] | None
+                       ) -> tuple[NDArray[np.float64], float]:
+        """Every particle's offset means and the shared covariance at the start."""
+        if self.offsets is None:
+            return np.zeros((0, 0)), 0.0
+        size = self.offsets.n_states
+        if prior is None:
+            mean, covariance = np.zeros(size), self.offsets.prior()
+        else:
+            mean = np.asarray(prior[0], dtype=np.float64)
+            covariance = np.asarray(prior[1], dtype=np.float64)
+        if mean.shape != (size,) or covariance.shape != (size, size):
+            raise ValueError(f"offset_prior must be ({size},) and ({size}, {size}), got "
+                             f"{mean.shape} and {covariance.shape}")
+        self._state[self._rows.offsets] = mean[:, None]
+        return covariance, 0.0
+
+    def _offset_gains(self, rel_xy: NDArray[np.float64], uavs: NDArray[np.int64],
+                      sigma: NDArray[np.float64], time_s: float, factors: NDArray[np.float64]
+                      ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+        """The offsets' part of an update: their time update to ``time_s`` (the particles'
+        means in place, the shared covariance), then each used reading's states and gain
+        (:func:`coopnav.estimation.offsets.sequential_gains`), ``factors`` set from the
+        innovation variances, and the covariance after the readings. Without offsets: no
+        states, no gains."""
+        model = self.offsets
+        if model is None:
+            return _NO_STATES[:uavs.size], _NO_GAINS[:uavs.size], self._offset_covariance
+        dt = time_s - self._offset_time_s
+        self._offset_time_s = time_s
+        phi = model.transition(dt)
+        if model.with_map:
+            self._state[self._rows.offsets] *= phi[:, None]
+        prior = time_update(self._offset_covariance, phi, model.process_noise(dt, rel_xy))
+        self._offset_covariance = prior
+        states = model.reading_states(uavs)
+        noise_var = (self.settings.likelihood_sigma_scale * sigma[uavs]) ** 2
+        gains, innovation_var, covariance = sequential_gains(prior, states, noise_var)
+        factors[:] = 0.5 / innovation_var
+        return states, gains, covariance
+
     def _standard_normals(self, rows: int) -> NDArray[np.float64]:
         """``(rows, M)`` fresh standard normals in a reused buffer."""
         if self._noise.shape[0] < rows:
@@ -416,6 +500,11 @@ class MagneticParticleFilter:
         self._resample_by_weight()
         self._state[:2] = mean[:2, None] + sigma * self._standard_normals(2)
         self.events.append(FilterEvent(float(time_s), kind))
+
+
+#: The offsets' arguments of a filter without them: no states, no gains, for up to 1,024 UAVs.
+_NO_STATES = np.zeros((1024, 0), dtype=np.int64)
+_NO_GAINS = np.zeros((1024, 0))
 
 
 def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:

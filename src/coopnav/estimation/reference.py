@@ -48,27 +48,34 @@ def bilinear(values: NDArray[np.floating], x0: float, y0: float, inv_dx: float, 
 
 def weighing_inputs(rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
                     sigma: NDArray[np.float64], sigma_scale: float, likelihood: Any
-                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                               NDArray[np.int64]]:
     """The usable readings (finite, of a UAV with a finite relative position, sigma > 0), in
-    order, and each one's factor ``factor(sigma_scale * sigma, dof)`` of the likelihood whose
-    parameter record ``likelihood`` is (the Python form of its numba ``factor``)."""
+    order, each one's factor ``factor(sigma_scale * sigma, dof)`` of the likelihood whose
+    parameter record ``likelihood`` is (the Python form of its numba ``factor``), and the UAV
+    of each."""
     keep = np.isfinite(readings) & np.isfinite(rel_xy).all(axis=1) & (sigma > 0.0)
     factor = of_parameters(type(likelihood)).factor.py_func
     factors = np.asarray(factor(sigma_scale * sigma[keep], likelihood.dof), dtype=np.float64)
-    return np.ascontiguousarray(rel_xy[keep]), readings[keep], factors
+    return (np.ascontiguousarray(rel_xy[keep]), readings[keep], factors,
+            np.flatnonzero(keep).astype(np.int64))
 
 
 def log_likelihood(likelihood: Any, scale: float, px: NDArray[np.float64],
                    py: NDArray[np.float64],
                    cos_gamma: NDArray[np.float64], sin_gamma: NDArray[np.float64],
                    rel_xy: NDArray[np.float64], readings: NDArray[np.float64],
-                   factors: NDArray[np.float64], values: NDArray[np.floating], columns: int,
+                   factors: NDArray[np.float64], offsets: NDArray[np.float64],
+                   offset_states: NDArray[np.int64], gains: NDArray[np.float64],
+                   offsets_out: NDArray[np.float64], values: NDArray[np.floating], columns: int,
                    shift: int, x0: float, y0: float, inv_dx: float, inv_dy: float,
                    out: NDArray[np.float64]) -> None:
     """:func:`coopnav.estimation.kernels.log_likelihood`: ``-scale * sum_j cost(r_j, f_j)``
-    with ``r_j`` the reading minus the map at ``(x, y) + Rot(gamma) r_j`` (eqs. 15 and 18),
-    ``-inf`` off the map, into ``out``; ``cost`` that of the likelihood whose parameter record
-    ``likelihood`` is, called in its Python form on whole arrays."""
+    with ``r_j`` the reading minus the map at ``(x, y) + Rot(gamma) r_j`` (eqs. 15 and 18)
+    minus the particle's offset (its means ``offsets`` summed over ``offset_states[j]``, moved
+    by ``gains[j] r_j`` after each reading, into ``offsets_out``), ``-inf`` off the map, into
+    ``out``; ``cost`` that of the likelihood whose parameter record ``likelihood`` is, called
+    in its Python form on whole arrays."""
     used = ~np.isnan(readings)
     rx = rel_xy[used, 0][None, :]
     ry = rel_xy[used, 1][None, :]
@@ -77,7 +84,12 @@ def log_likelihood(likelihood: Any, scale: float, px: NDArray[np.float64],
     xj = px[:, None] + cos_g * rx - sin_g * ry
     yj = py[:, None] + sin_g * rx + cos_g * ry
     predicted = bilinear(values[:, :columns], x0, y0, inv_dx, inv_dy, xj, yj)
-    residual = readings[used][None, :] - predicted
+    b_hat = np.array(offsets, dtype=np.float64)
+    residual = np.empty_like(predicted)
+    for k, j in enumerate(np.flatnonzero(used)):
+        residual[:, k] = readings[j] - predicted[:, k] - b_hat[offset_states[j]].sum(axis=0)
+        b_hat += gains[j][:, None] * np.nan_to_num(residual[:, k], nan=0.0)[None, :]
+    offsets_out[:] = b_hat
     cost = of_parameters(type(likelihood)).cost.py_func
     total = -cost(residual, factors[used][None, :]).sum(axis=1) * scale
     out[:] = np.where(np.isnan(total), -np.inf, total)

@@ -1,0 +1,288 @@
+"""The magnetic offsets: what the readings carry besides the map and white noise
+(docs/method.md section 9).
+
+A UAV's reading is ``z_j = m(p_j) + b_j + v_j``: the map at its position, an offset ``b_j`` and
+white noise ``v_j ~ N(0, R_j)``. The offset is the sum of two parts, each a state of the
+filter:
+
+- the **magnetometer part** ``c_j`` (state ``bias_j``): a constant (turn-on bias, and the
+  map's level error) plus a random walk (drift). A constant plus a random walk is one random
+  walk started from the constant's prior, so it is one state. The group's parts are
+  correlated: a common part (the map's level, a drift every sensor shares) and each UAV's own,
+  ``cov(c_i, c_j) = s_common^2 + [i = j] s_own^2`` at the start, and likewise for the walk's
+  increments. One biased UAV is then told apart by the others, and the group's absolute level
+  is not given away.
+- the **map part** ``e_j`` (state ``map_j``, present when the map's error is given): the map's
+  error along the UAV's track, a first-order Gauss-Markov process (FOGM) of std ``s_map`` and
+  time constant ``tau = L / v`` (correlation length over speed), correlated between UAVs as the
+  error field is over the ground, ``corr(e_i, e_j) = exp(-d_ij^2 / (2 L^2))`` at their distance
+  ``d_ij``: the UAVs close together share it.
+
+The offsets enter the readings linearly (``H`` picks ``bias_j`` and ``map_j`` for reading j,
+whatever the particle), so the particle filter carries them Rao-Blackwellized (Doucet et al.,
+2000, "Rao-Blackwellised particle filtering for dynamic Bayesian networks", UAI): each particle
+holds their mean, all particles share one covariance ``P`` and one Kalman gain, and a
+particle's weight is the Gaussian of its innovation ``z - m(p) - H b_hat`` with the innovation
+variance ``H P H' + R`` (MagNav.jl's catch-all state S in one aircraft's filter; Gnadt et al.,
+2022, "Signal enhancement for magnetic navigation challenge problem", arXiv:2007.12158). The
+readings of one step are taken one at a time (:func:`sequential_gains`), which gives the same
+joint likelihood and posterior as taking them together, and a per-particle cost of O(states)
+per reading.
+
+This module is the model (its matrices) and the shared Kalman algebra; the particle loop that
+applies the gains is :func:`coopnav.estimation.kernels.log_likelihood`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from coopnav.config import Config
+    from coopnav.maps import MagneticMap
+
+
+@dataclass(frozen=True)
+class OffsetModel:
+    """The offsets' linear-Gaussian model for a group of ``n_uavs`` (see the module).
+
+    Attributes
+    ----------
+    n_uavs
+        Group size: one ``bias`` state (and one ``map`` state) per UAV.
+    sigma_nt, common_sigma_nt
+        Prior std of each UAV's own constant and of the group's common one, nT.
+    walk_nt, common_walk_nt
+        Random-walk density of each UAV's own drift and of the common drift, nT/sqrt(s).
+    map_sigma_nt
+        Std of the map's error, nT (0: no map states).
+    map_correlation_m
+        Correlation length ``L`` of the map's error, m.
+    speed_mps
+        The speed that turns ``L`` into the FOGM's time constant ``L / speed``, m/s.
+    """
+
+    n_uavs: int
+    sigma_nt: float
+    common_sigma_nt: float
+    walk_nt: float
+    common_walk_nt: float
+    map_sigma_nt: float = 0.0
+    map_correlation_m: float = 2000.0
+    speed_mps: float = 50.0
+
+    def __post_init__(self) -> None:
+        if self.n_uavs < 1:
+            raise ValueError(f"n_uavs must be >= 1, got {self.n_uavs}")
+        for name in ("sigma_nt", "common_sigma_nt", "walk_nt", "common_walk_nt",
+                     "map_sigma_nt"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value}")
+        if not (self.map_correlation_m > 0 and self.speed_mps > 0):
+            raise ValueError("map_correlation_m and speed_mps must be > 0")
+
+    @classmethod
+    def from_config(cls, config: Config) -> OffsetModel:
+        """The model of a scenario's ``filter.offset_*`` settings and ``map.error_*``."""
+        f = config.filter
+        return cls(n_uavs=config.scenario.n_uavs, sigma_nt=f.offset_sigma_nt,
+                   common_sigma_nt=f.offset_common_sigma_nt, walk_nt=f.offset_walk_nt,
+                   common_walk_nt=f.offset_common_walk_nt,
+                   map_sigma_nt=config.map.error_std_nt,
+                   map_correlation_m=config.map.error_correlation_m,
+                   speed_mps=config.trajectory.speed_mean_mps)
+
+    @property
+    def with_map(self) -> bool:
+        """Whether the model has the map states."""
+        return self.map_sigma_nt > 0
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The states: ``bias_0 .. bias_{N-1}``, then ``map_0 .. map_{N-1}`` if any."""
+        parts = ("bias", "map") if self.with_map else ("bias",)
+        return tuple(f"{part}_{j}" for part in parts for j in range(self.n_uavs))
+
+    @property
+    def n_states(self) -> int:
+        """Number of offset states."""
+        return len(self.names)
+
+    @property
+    def tau_s(self) -> float:
+        """The map part's time constant ``L / speed``, s."""
+        return self.map_correlation_m / self.speed_mps
+
+    def reading_states(self, uavs: NDArray[np.int64]) -> NDArray[np.int64]:
+        """``(K, parts)``: the states whose sum is the offset of each reading, by its UAV."""
+        uavs = np.asarray(uavs, dtype=np.int64)
+        columns = [uavs, uavs + self.n_uavs] if self.with_map else [uavs]
+        return np.ascontiguousarray(np.column_stack(columns))
+
+    def prior(self) -> NDArray[np.float64]:
+        """``(S, S)`` covariance at the start: the constants' prior, the map part stationary."""
+        n = self.n_uavs
+        bias = _group_covariance(n, self.sigma_nt, self.common_sigma_nt)
+        if not self.with_map:
+            return bias
+        out = np.zeros((2 * n, 2 * n))
+        out[:n, :n] = bias
+        # The map part's correlation between UAVs is set as they fly (process_noise); at the
+        # start it is taken uncorrelated, each at its stationary std.
+        out[n:, n:] = self.map_sigma_nt**2 * np.eye(n)
+        return out
+
+    def transition(self, dt_s: float) -> NDArray[np.float64]:
+        """``(S,)`` the diagonal of the transition over ``dt_s``: 1 for the random walks,
+        ``exp(-dt / tau)`` for the map's FOGM."""
+        n = self.n_uavs
+        if not self.with_map:
+            return np.ones(n)
+        return np.concatenate([np.ones(n), np.full(n, math.exp(-dt_s / self.tau_s))])
+
+    def process_noise(self, dt_s: float, rel_xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``(S, S)`` process noise over ``dt_s``, the map part's correlation from the UAVs'
+        relative positions ``rel_xy`` ``(N, 2)`` (m; a UAV with no finite one is uncorrelated
+        with the others)."""
+        n = self.n_uavs
+        walk = _group_covariance(n, self.walk_nt, self.common_walk_nt) * dt_s
+        if not self.with_map:
+            return walk
+        out = np.zeros((2 * n, 2 * n))
+        out[:n, :n] = walk
+        phi = math.exp(-dt_s / self.tau_s)
+        out[n:, n:] = (1.0 - phi * phi) * self.map_sigma_nt**2 * self.map_correlation(rel_xy)
+        return out
+
+    def map_correlation(self, rel_xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``(N, N)``: ``exp(-d_ij^2 / (2 L^2))`` of the UAVs' distances (the identity's row
+        and column for a UAV whose position is not finite)."""
+        rel = np.asarray(rel_xy, dtype=np.float64).reshape(self.n_uavs, 2)
+        known = np.asarray(np.isfinite(rel).all(axis=1))
+        delta = rel[:, None, :] - rel[None, :, :]
+        d2 = np.einsum("ijk,ijk->ij", delta, delta)
+        corr = np.exp(-0.5 * d2 / self.map_correlation_m**2)
+        corr[~(known[:, None] & known[None, :])] = 0.0
+        np.fill_diagonal(corr, 1.0)
+        return corr
+
+
+def _group_covariance(n: int, own: float, common: float) -> NDArray[np.float64]:
+    """``common^2 1 1' + own^2 I``, ``(n, n)``."""
+    return np.full((n, n), common * common) + own * own * np.eye(n)
+
+
+def time_update(covariance: NDArray[np.float64], phi: NDArray[np.float64],
+                noise: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``Phi P Phi' + Q`` for a diagonal ``Phi`` (its diagonal ``phi``)."""
+    return np.asarray(phi[:, None] * covariance * phi[None, :] + noise)
+
+
+def sequential_gains(covariance: NDArray[np.float64], states: NDArray[np.int64],
+                     noise_var: NDArray[np.float64]
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The shared Kalman part of one step's readings, taken one at a time.
+
+    Reading k's offset is the sum of the states ``states[k]`` (``h_k``, a row of ones there).
+    With ``P_0 = covariance``, for k = 1..K: ``s_k = h_k P_{k-1} h_k' + R_k``,
+    ``g_k = P_{k-1} h_k' / s_k``, ``P_k = P_{k-1} - g_k s_k g_k'``. A particle's mean then
+    takes ``b += g_k e_k`` with its innovation ``e_k`` of reading k after the earlier ones,
+    and its log-weight ``-e_k^2 / (2 s_k)`` (the same for every particle but for ``e_k``).
+
+    Parameters
+    ----------
+    covariance
+        ``(S, S)`` the offsets' covariance before the readings.
+    states
+        ``(K, parts)`` each reading's states (:meth:`OffsetModel.reading_states`).
+    noise_var
+        ``(K,)`` each reading's white-noise variance ``R_k``, nT^2.
+
+    Returns
+    -------
+    gains, innovation_var, covariance
+        ``(K, S)`` the gains, ``(K,)`` the innovation variances ``s_k``, and ``P_K``.
+    """
+    p = np.array(covariance, dtype=np.float64)
+    k_count = states.shape[0]
+    gains = np.empty((k_count, p.shape[0]))
+    innovation_var = np.empty(k_count)
+    for k in range(k_count):
+        ph = p[:, states[k]].sum(axis=1)
+        s = float(ph[states[k]].sum()) + float(noise_var[k])
+        gains[k] = ph / s
+        innovation_var[k] = s
+        p -= np.outer(gains[k], ph)
+        # Symmetric to the last bit, so that rounding does not build up over an hour.
+        p = 0.5 * (p + p.T)
+    return gains, innovation_var, p
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Magnetometer readings taken while GNSS still gave the positions (``scenario.calibration_s``).
+
+    Attributes
+    ----------
+    time_s
+        ``(C,)`` times of the readings, s from GNSS loss (negative).
+    positions_m
+        ``(C, N, 2)`` the GNSS positions of every UAV at each reading, m.
+    readings_nt
+        ``(C, N)`` the readings, nT (NaN: none).
+    """
+
+    time_s: NDArray[np.float64]
+    positions_m: NDArray[np.float64]
+    readings_nt: NDArray[np.float64]
+
+
+def calibrate(model: OffsetModel, navigation_map: MagneticMap, calibration: Calibration,
+              sigma_nt: NDArray[np.float64]
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The offsets' mean and covariance at GNSS loss, learnt from a calibration: a Kalman filter
+    of the offsets alone on ``z_j - m(p_j)`` at the known positions (``sigma_nt`` ``(N,)``: the
+    readings' white-noise sigmas). Starts from :meth:`OffsetModel.prior`; ends at time 0."""
+    mean = np.zeros(model.n_states)
+    covariance = model.prior()
+    uavs = np.arange(model.n_uavs)
+    last = float(calibration.time_s[0]) if calibration.time_s.size else 0.0
+    for t, xy, z in zip(calibration.time_s, calibration.positions_m, calibration.readings_nt,
+                        strict=True):
+        mean, covariance = _predict(model, mean, covariance, float(t) - last, xy - xy[0])
+        last = float(t)
+        residual = z - navigation_map.interpolate(xy[:, 0], xy[:, 1])
+        used = np.isfinite(residual) & (sigma_nt > 0)
+        if not used.any():
+            continue
+        states = model.reading_states(uavs[used])
+        gains, _, covariance = sequential_gains(covariance, states, sigma_nt[used] ** 2)
+        for k, e in enumerate(residual[used]):
+            mean = mean + gains[k] * (e - mean[states[k]].sum())
+    return _predict(model, mean, covariance, -last, (calibration.positions_m[-1]
+                    - calibration.positions_m[-1][0]) if calibration.time_s.size
+                    else np.zeros((model.n_uavs, 2)))
+
+
+def _predict(model: OffsetModel, mean: NDArray[np.float64], covariance: NDArray[np.float64],
+             dt_s: float, rel_xy: NDArray[np.float64]
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    if dt_s <= 0:
+        return mean, covariance
+    phi = model.transition(dt_s)
+    return phi * mean, time_update(covariance, phi, model.process_noise(dt_s, rel_xy))
+
+
+def no_offsets(n_particles: int, n_readings: int
+               ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64],
+                          NDArray[np.float64]]:
+    """The offset arguments of :func:`coopnav.estimation.kernels.log_likelihood` for a filter
+    without offset states: ``(0, M)`` means in and out, ``(K, 0)`` states and gains."""
+    return (np.zeros((0, n_particles)), np.zeros((n_readings, 0), dtype=np.int64),
+            np.zeros((n_readings, 0)), np.zeros((0, n_particles)))
