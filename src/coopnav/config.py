@@ -196,8 +196,8 @@ class MapConfig(Section):
     altitude_m: float = Field(305.0, ge=0, description="flight altitude above ground")
     projection: Literal["tmerc", "utm"] = "tmerc"
     error_std_nt: float = Field(
-        0.0, ge=0, description="std of the navigation map's error, as its maker states it, nT; "
-        "with filter.offsets = estimated a state per UAV (docs/method.md section 9)")
+        0.0, ge=0, le=1e5, description="std of the navigation map's error, as its maker "
+        "states it, nT; with filter.offsets = estimated a state per UAV (docs/method.md section 9)")
     error_correlation_m: float = Field(
         2000.0, gt=0, description="correlation length of the navigation map's error, m")
     truth: TruthMapConfig = Field(default_factory=TruthMapConfig)
@@ -292,17 +292,17 @@ class FilterConfig(Section):
         "map error): none (the paper) or estimated per UAV in the particle filter, "
         "Rao-Blackwellized (docs/method.md section 9)")
     offset_sigma_nt: float = Field(
-        30.0, ge=0, description="with offsets = estimated: prior std of each UAV's own "
-        "magnetometer offset, nT")
+        30.0, ge=0, le=1e5, description="with offsets = estimated: prior std of each UAV's "
+        "own magnetometer offset, nT")
     offset_common_sigma_nt: float = Field(
-        30.0, ge=0, description="with offsets = estimated: prior std of the group's common "
-        "offset (the map's level), nT")
+        30.0, ge=0, le=1e5, description="with offsets = estimated: prior std of the group's "
+        "common offset (the map's level), nT")
     offset_walk_nt: float = Field(
-        0.02, ge=0, description="with offsets = estimated: random-walk density of each UAV's "
-        "own offset (drift), nT/sqrt(s)")
+        0.02, ge=0, le=1e3, description="with offsets = estimated: random-walk density of "
+        "each UAV's own offset (drift), nT/sqrt(s)")
     offset_common_walk_nt: float = Field(
-        0.02, ge=0, description="with offsets = estimated: random-walk density of the common "
-        "offset, nT/sqrt(s)")
+        0.02, ge=0, le=1e3, description="with offsets = estimated: random-walk density of "
+        "the common offset, nT/sqrt(s)")
 
     @field_validator("resampling", "likelihood", "backend")
     @classmethod

@@ -1,0 +1,82 @@
+"""Offsets estimated in flight: they converge on the magnetometers' constant biases, and the
+settings a user can get wrong are refused with one line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from cli_helpers import assert_user_error, run
+
+from coopnav.config import resolve_config
+from coopnav.errors import CoopnavError
+from coopnav.simulation import run_trial
+from coopnav.world import load_navigation_map
+
+BIASED = ["scenario.n_uavs=4", "filter.mode=tracked", "filter.offsets=estimated",
+          "faults.mag_bias={bias_nt=-10, random_nt=40}", "output.plots=false"]
+
+
+def final_offset_errors(record) -> np.ndarray:
+    return np.abs(record.offset_nt[-1] - record.true_offset_nt[-1])
+
+
+def test_offsets_converge_on_constant_biases(small_map):
+    config = resolve_config(overrides=[*BIASED, "scenario.duration_s=300",
+                                       "filter.particles=500", "trajectory.start_margin_m=2000"])
+    record = run_trial(config, 4, small_map)
+    true = record.true_offset_nt[-1]
+    # The draws give the four UAVs different biases, some far from the prior's centre.
+    assert np.ptp(true) > 10.0
+    assert final_offset_errors(record).max() < 5.0
+    assert np.all(record.offset_sigma_nt[-1] < 5.0)
+    # Without the offsets the same flight is pulled away by the biases.
+    plain = run_trial(resolve_config(overrides=[*[o for o in BIASED if "offsets" not in o],
+                                                "scenario.duration_s=300",
+                                                "filter.particles=500",
+                                                "trajectory.start_margin_m=2000"]),
+                      4, small_map)
+    def error(r):
+        return np.hypot(*(r.estimate[:, 0, :2] - r.truth[:, 0, :2]).T).mean()
+    assert error(record) < 0.5 * error(plain)
+
+
+@pytest.mark.slow
+def test_offsets_converge_over_an_hour():
+    config = resolve_config(overrides=[*BIASED, "scenario.duration_s=3600",
+                                       "filter.particles=1000"])
+    record = run_trial(config, 1, load_navigation_map(config.map))
+    assert final_offset_errors(record).max() < 5.0
+
+
+def test_a_calibration_learns_the_offsets_before_gnss_loss(small_map):
+    config = resolve_config(overrides=[*BIASED, "scenario.duration_s=20",
+                                       "scenario.calibration_s=120", "filter.particles=200",
+                                       "trajectory.start_margin_m=2000"])
+    record = run_trial(config, 2, small_map)
+    # 120 s of readings at known positions: the offsets are known at GNSS loss.
+    assert final_offset_errors(record).max() < 3.0
+    assert record.time_s[0] == 0.0 and record.truth.shape[0] == 201
+    # The flight after GNSS loss starts where the calibration ended, 6 km east.
+    assert record.truth[0, 0, 0] - small_map.extent_m[0] > 2000.0 + 5000.0
+
+
+@pytest.mark.parametrize(("setting", "fragment"), [
+    ("filter.offset_sigma_nt=-1", "filter.offset_sigma_nt"),
+    ("filter.offset_walk_nt=1e9", "filter.offset_walk_nt"),
+    ("map.error_correlation_m=0", "map.error_correlation_m"),
+    ("scenario.calibration_s=-5", "scenario.calibration_s"),
+    ("filter.likelihood=student-t", "needs likelihood = gaussian"),
+])
+def test_bad_offset_settings_are_one_line_errors(setting, fragment):
+    with pytest.raises(CoopnavError) as caught:
+        resolve_config(overrides=["filter.offsets=estimated", setting])
+    message = str(caught.value)
+    assert fragment in message and "\n" not in message
+
+
+def test_offsets_with_student_t_exit_2_from_the_command_line(tmp_path):
+    out = tmp_path / "run"
+    result = run("run", "--set", "filter.offsets=estimated", "--set",
+                 "filter.likelihood=student-t", "--out", out)
+    assert_user_error(result, "filter.offsets", "gaussian")
+    assert not out.exists()
