@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from cli_helpers import assert_user_error, run
 
+from cli_helpers import assert_user_error, run
 from coopnav.config import resolve_config
 from coopnav.errors import CoopnavError
 from coopnav.simulation import run_trial
