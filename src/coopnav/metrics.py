@@ -168,8 +168,48 @@ def filter_time_errors_m(record: TrialRecord) -> NDArray[np.float64]:
     return errors
 
 
+def offset_series(record: TrialRecord) -> tuple[
+        NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
+    """``(estimate, sigma, truth)``, each ``(R, N)`` nT: the tracked UAV's particle filter's
+    estimate of every UAV's magnetometer offset (bias + drift part) and its sigma, and the
+    true offset, per radio step; ``None`` where the trial did not estimate offsets."""
+    if (record.offset_nt is None or record.offset_sigma_nt is None
+            or record.true_offset_nt is None):
+        return None
+    return record.offset_nt, record.offset_sigma_nt, record.true_offset_nt
+
+
+def final_offsets(record: TrialRecord) -> dict[str, Any]:
+    """The magnetometer offsets at the last radio step, for ``summary.json`` (empty where the
+    trial did not estimate offsets; all ``None`` for a trial without a radio step).
+
+    ``offset_final_nt``, ``offset_final_sigma_nt`` and ``true_offset_final_nt`` are lists per
+    UAV (``None`` for a non-finite value); ``offset_final_error_nt`` is the largest
+    |estimate - truth| over the UAVs still in the group then, and
+    ``offset_final_error_tracked_nt`` that of the tracked UAV, nT.
+    """
+    series = offset_series(record)
+    if series is None:
+        return {}
+    keys = ("offset_final_nt", "offset_final_sigma_nt", "true_offset_final_nt",
+            "offset_final_error_nt", "offset_final_error_tracked_nt")
+    if not record.radio_step_k.size:
+        return dict.fromkeys(keys)
+    estimate, sigma, truth = (values[-1] for values in series)
+    error = np.abs(estimate - truth)
+    last_s = np.array([record.radio_step_k[-1] * record.dt_s], dtype=np.float64)
+    counted = flying(record, last_s)[0] & np.isfinite(error)
+    tracked = record.config.scenario.tracked_uav
+    values = (_finite_list(estimate), _finite_list(sigma), _finite_list(truth),
+              float(error[counted].max()) if counted.any() else None,
+              _finite_or_none(error[tracked]))
+    return dict(zip(keys, values, strict=True))
+
+
 def summarize(record: TrialRecord) -> dict[str, Any]:
-    """The ``summary.json`` of a trial: errors, lag, timing, seed and the resolved config."""
+    """The ``summary.json`` of a trial: errors, lag, timing, the final magnetometer offsets
+    (:func:`final_offsets`, with ``filter.offsets = estimated``), seed and the resolved
+    config."""
     tracked = record.config.scenario.tracked_uav
     errors = position_errors_m(record.estimate, record.truth)
     dr_errors = position_errors_m(record.dead_reckoning, record.truth)
@@ -205,6 +245,7 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         else 0,
         "ranges_used": ranges_used,
         "ranges_lost": ranges_lost,
+        **final_offsets(record),
         "config": record.config.model_dump(mode="json"),
     }
 
@@ -218,3 +259,12 @@ def _rms_deg(angles_rad: NDArray[np.float64]) -> float | None:
 def _mean(values: NDArray[np.float64]) -> float | None:
     finite = values[np.isfinite(values)]
     return float(finite.mean()) if finite.size else None
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def _finite_list(values: NDArray[np.float64]) -> list[float | None]:
+    """``values`` as a JSON-ready list: floats, ``None`` for the non-finite ones."""
+    return [_finite_or_none(value) for value in values]

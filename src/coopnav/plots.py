@@ -28,6 +28,11 @@ TITLE_CHARS = 60
 #: Panels of the particle-snapshot figure, and the smallest half-width of a panel, m.
 SNAPSHOT_PANELS = 6
 CLOUD_MIN_HALF_WIDTH_M = 300.0
+#: Most panels of the offsets figure (one per UAV); a larger group shows the tracked UAV and
+#: the OFFSET_WORST UAVs of the largest final error. Columns of its grid.
+OFFSET_PANELS = 16
+OFFSET_WORST = 7
+OFFSET_COLUMNS = 4
 
 
 def plot_map(
@@ -151,6 +156,52 @@ def plot_distance_errors(time_s: NDArray[np.float64], error_m: NDArray[np.float6
             per_step = np.where(finite, errors, 0.0).sum(axis=1) / finite.sum(axis=1)
             series[f"{label}: mean {errors[finite].mean():.3f} m"] = per_step
     return _plot_against_time(time_s, series, "|estimated - true| distance (m)", title)
+
+
+def offset_panel_uavs(final_error_nt: NDArray[np.float64], tracked: int) -> list[int]:
+    """The UAVs the offsets figure shows, in order: all of them up to
+    :data:`OFFSET_PANELS`; beyond, the tracked UAV, then the :data:`OFFSET_WORST` others of
+    the largest final |estimate - truth| ``final_error_nt`` ``(N,)`` (NaN counts as least)."""
+    n = final_error_nt.size
+    if n <= OFFSET_PANELS:
+        return list(range(n))
+    error = np.where(np.isfinite(final_error_nt), final_error_nt, -np.inf)
+    error[tracked] = np.inf
+    return [int(uav) for uav in np.argsort(-error, kind="stable")[:OFFSET_WORST + 1]]
+
+
+def plot_offsets(time_s: NDArray[np.float64], estimate_nt: NDArray[np.float64],
+                 sigma_nt: NDArray[np.float64], truth_nt: NDArray[np.float64], tracked: int,
+                 title: str) -> Figure:
+    """Each UAV's estimated magnetometer offset with its +/- 2 sigma band against the true
+    offset (nT), over time since GNSS loss (s): one panel per UAV of
+    :func:`offset_panel_uavs`, the arrays ``(R, N)`` per radio step at ``time_s`` ``(R,)``."""
+    uavs = offset_panel_uavs(np.abs(estimate_nt[-1] - truth_nt[-1]), tracked)
+    columns = min(OFFSET_COLUMNS, len(uavs))
+    rows = -(-len(uavs) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(3.6 * columns, 2.6 * rows + 0.8),
+                             layout="constrained", squeeze=False, sharex=True)
+    for ax, uav in zip(axes.flat, uavs, strict=False):
+        estimate, band = estimate_nt[:, uav], 2.0 * sigma_nt[:, uav]
+        ax.fill_between(time_s, estimate - band, estimate + band, color="tab:blue", alpha=0.25,
+                        lw=0, label="estimate +/- 2 sigma")
+        ax.plot(time_s, estimate, lw=0.9, color="tab:blue", label="estimate")
+        ax.plot(time_s, truth_nt[:, uav], lw=1.1, color="k", ls="--", label="truth")
+        ax.set_title(f"UAV {uav}" + (" (tracked)" if uav == tracked else ""), fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(uavs):]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("offset (nT)")
+    for ax in axes.flat[max(0, len(uavs) - columns):len(uavs)]:
+        ax.set_xlabel("time since GNSS loss (s)")
+        ax.xaxis.set_tick_params(labelbottom=True)
+    axes.flat[0].legend(fontsize=8)
+    shown = "" if len(uavs) == truth_nt.shape[1] else (
+        f" (of {truth_nt.shape[1]} UAVs: UAV {tracked} and the {len(uavs) - 1} of largest "
+        "final |estimate - truth|)")
+    fig.suptitle(title + shown)
+    return fig
 
 
 def plot_particle_snapshots(magnetic_map: MagneticMap, snapshots: Sequence[Snapshot],

@@ -12,13 +12,29 @@ import xarray as xr
 from coopnav.atomic import write_dataset, write_text
 from coopnav.config import config_to_toml
 from coopnav.maps import MagneticMap
-from coopnav.metrics import distance_error_series, position_errors_m, shape_error_series
+from coopnav.metrics import (
+    distance_error_series,
+    offset_series,
+    position_errors_m,
+    shape_error_series,
+)
 from coopnav.simulation import Snapshot, TrialRecord
 
 # Positions stay float64 (centimetres at hundreds of km); the rest is stored as float32.
 
 #: Longest track plotted per UAV; longer ones are thinned evenly (the figure looks the same).
 PLOT_POINTS = 4000
+#: The magnetic-offset arrays of a trial that estimated them, with their netCDF long names.
+OFFSET_LONG_NAMES = {
+    "offset_nt": "magnetometer offset (bias + drift) of each UAV, the tracked UAV's particle "
+                 "filter's estimate",
+    "offset_sigma_nt": "standard deviation of offset_nt",
+    "map_offset_nt": "map-error part of each UAV's magnetic offset, the tracked UAV's particle "
+                     "filter's estimate (NaN without map-error states)",
+    "map_offset_sigma_nt": "standard deviation of map_offset_nt",
+    "true_offset_nt": "true magnetometer offset of each UAV (faults.mag_bias: bias + random "
+                      "part + drift * t)",
+}
 
 
 def timeseries_dataset(record: TrialRecord) -> xr.Dataset:
@@ -57,6 +73,11 @@ def timeseries_dataset(record: TrialRecord) -> xr.Dataset:
         rotation, residual = shape_error_series(record)
         data["shape_rotation_deg"] = (("radio_time",), np.degrees(rotation))
         data["shape_error_after_rotation_m"] = (("radio_time",), residual)
+    for name, long_name in OFFSET_LONG_NAMES.items():
+        values = getattr(record, name)
+        if values is not None:
+            data[name] = (("radio_time", "uav"), values.astype(np.float32),
+                          {"units": "nT", "long_name": long_name})
     coords = {"time": ("time", time, {"units": "s"}), "uav": uav,
               "radio_time": ("radio_time", record.radio_step_k * record.dt_s, {"units": "s"})}
     attrs = {"estimator": record.config.estimator, "schedule": record.schedule.name,
@@ -101,6 +122,17 @@ def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: Magn
             figure = plots.plot_distance_errors(*distance_error_series(record),
                                                 f"inter-UAV distance error; {label}")
             written.append(plots.save_figure(figure, out_dir / "distance_error.png"))
+        offsets = offset_series(record)
+        radio_steps = record.radio_step_k.size
+        if offsets is not None and radio_steps:
+            rows = (np.linspace(0, radio_steps - 1, min(radio_steps, PLOT_POINTS))
+                    .round().astype(int))
+            estimate, sigma, truth = (values[rows] for values in offsets)
+            figure = plots.plot_offsets(
+                record.radio_step_k[rows] * record.dt_s, estimate, sigma, truth,
+                tracked, f"magnetometer offset: UAV {tracked}'s filter estimate +/- 2 sigma "
+                f"against the truth; {label}")
+            written.append(plots.save_figure(figure, out_dir / "offsets.png"))
         if record.snapshots:
             figure = plots.plot_particle_snapshots(
                 navigation_map, _spread(record.snapshots), tracked,
