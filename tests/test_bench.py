@@ -38,6 +38,7 @@ from coopnav.bench import (
     format_table,
     judge_targets,
     mean_step_time,
+    mean_step_times,
     parse_parts,
     peak_rss_mb,
 )
@@ -76,7 +77,8 @@ FIGURES = (
     "trial_tracked_idle_s", "trial_tracked_loaded_s", "trial_tracked_loaded_slowdown",
     "trial_per_vehicle_idle_s", "trial_per_vehicle_loaded_s",
     "trial_per_vehicle_loaded_slowdown", "trial_tracked_low_priority_s",
-    "trial_tracked_low_priority_slowdown",
+    "trial_tracked_low_priority_slowdown", "filter_n8_step_ms", "filter_offsets_step_ms",
+    "filter_offsets_map_step_ms", "filter_offsets_step_ratio", "filter_offsets_map_step_ratio",
 )
 MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "numba_threads",
            "numba_version", "numpy_version", "python_version", "omp_wait_policy",
@@ -87,7 +89,7 @@ MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "nu
 #: part from smaller problems. CI runs ``coopnav bench --quick`` at its own sizes after the
 #: tests, and so does a slow test here.
 TINY = dataclasses.replace(QUICK, kernel_repeats=1, kernel_budget_s=0.0, interp_points=20_000,
-                           filter_steps=5, ekf_steps=10, trial_duration_s=20.0,
+                           filter_steps=5, offsets_steps=5, ekf_steps=10, trial_duration_s=20.0,
                            trial_particles=200, mc_trials=2, mc_duration_s=10.0,
                            mc_particles=100, startup_runs=1)
 #: Rounds of the pure-Python loop that times the machine's two processes in the tiny run.
@@ -196,6 +198,20 @@ def test_quick_trials_over_their_floors(quick_run):
         ratio = data[f"trial_{trial}_s"] / data[f"floor_trial_{trial}_s"]
         assert data[f"trial_{trial}_floor_ratio"] == pytest.approx(ratio, rel=1e-15)
         assert ratio > 0.0
+
+
+def test_quick_offsets_step_is_over_the_same_step_without(quick_run):
+    data, _ = quick_run
+    settings = data["offsets_settings"]
+    assert settings["uavs"] == 8 and settings["steps"] == TINY.offsets_steps
+    assert settings["particles"] == TINY.filter_particles
+    # No offsets, the magnetometer states (one per UAV), those and the map's error states.
+    assert settings["states"] == [0, 8, 16]
+    plain = data["filter_n8_step_ms"]
+    assert data["filter_offsets_step_ratio"] == pytest.approx(
+        data["filter_offsets_step_ms"] / plain, rel=1e-12)
+    assert data["filter_offsets_map_step_ratio"] == pytest.approx(
+        data["filter_offsets_map_step_ms"] / plain, rel=1e-12)
 
 
 def test_floor_ratios_only_where_both_were_measured():
@@ -360,6 +376,27 @@ def test_mean_step_time_runs_an_untimed_first_step():
         mean_step_time(steps.append, steps=0)
 
 
+def test_mean_step_times_takes_the_steps_in_turns():
+    # A clock that the first stepper moves by 1 s a call and the second by 3 s.
+    clock = {"now": 0.0}
+    calls: list[tuple[str, int]] = []
+
+    def stepper(name: str, cost_s: float):
+        def step(k: int) -> None:
+            calls.append((name, k))
+            clock["now"] += cost_s
+        return step
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(_timing, "time",
+                      types.SimpleNamespace(perf_counter=lambda: clock["now"]))
+        means = mean_step_times([stepper("a", 1.0), stepper("b", 3.0)], count=2)
+    assert calls == [("a", 0), ("b", 0), ("a", 1), ("b", 1), ("a", 2), ("b", 2)]
+    assert means == [1.0, 3.0]
+    with pytest.raises(ValueError, match="count"):
+        mean_step_times([stepper("a", 1.0)], count=0)
+
+
 def test_judge_targets_compares_each_present_figure():
     figures = {"kernel_speedup": 30.0, "trial_tracked_s": 15.5, "peak_rss_mb": 100.0}
     judged = judge_targets(figures, quick=False)
@@ -377,7 +414,7 @@ def test_targets_are_the_issues():
         "kernel_updates_per_s", "kernel_speedup", "trial_tracked_s", "trial_per_vehicle_s",
         "trial_n64_tracked_s", "mc_speedup_2_workers", "peak_rss_mb", "startup_s",
         "trial_tracked_loaded_slowdown", "trial_per_vehicle_loaded_slowdown",
-        "trial_tracked_low_priority_slowdown"}
+        "trial_tracked_low_priority_slowdown", "filter_offsets_step_ratio"}
     assert Target("startup_s", "<=", 3.0).met(3.0)
     assert not Target("startup_s", "<=", 3.0).met(3.01)
     assert Target("kernel_updates_per_s", ">=", 6e8).describe() == ">= 6e+08"

@@ -2,7 +2,8 @@
 in the same run, with the machine they were measured on and the targets they are judged by.
 
 Measurements (:data:`PARTS`): the particle filter's weight kernel against its NumPy reference,
-map interpolation against scipy, a filter step, an EKF step, single trials (N = 16 tracked and
+map interpolation against scipy, a filter step, a filter step with the magnetic offsets
+estimated against one without, an EKF step, single trials (N = 16 tracked and
 per-vehicle, N = 64 tracked), Monte Carlo throughput on 1 and 2 workers, and the start-up
 time of ``coopnav run``.
 
@@ -20,7 +21,13 @@ if TYPE_CHECKING:
     from coopnav.bench._run import MEASUREMENTS, PARTS, format_table, parse_parts, run_bench
     from coopnav.bench._settings import FULL, QUICK, BenchSettings
     from coopnav.bench._targets import NOT_JUDGED, TARGETS, Target, judge_targets
-    from coopnav.bench._timing import best_of, best_of_one_thread, mean_step_time, peak_rss_mb
+    from coopnav.bench._timing import (
+        best_of,
+        best_of_one_thread,
+        mean_step_time,
+        mean_step_times,
+        peak_rss_mb,
+    )
 
 #: The module of each public name.
 _MODULES = {
@@ -38,6 +45,7 @@ _MODULES = {
     "format_table": "coopnav.bench._run",
     "judge_targets": "coopnav.bench._targets",
     "mean_step_time": "coopnav.bench._timing",
+    "mean_step_times": "coopnav.bench._timing",
     "parse_parts": "coopnav.bench._run",
     "peak_rss_mb": "coopnav.bench._timing",
     "run_bench": "coopnav.bench._run",
@@ -58,6 +66,7 @@ __all__ = [
     "format_table",
     "judge_targets",
     "mean_step_time",
+    "mean_step_times",
     "parse_parts",
     "peak_rss_mb",
     "run_bench",

@@ -1,4 +1,5 @@
-"""The in-process measurements: weight kernel, map interpolation, filter step, EKF step.
+"""The in-process measurements: weight kernel, map interpolation, filter step (and its cost
+with the magnetic offsets estimated), EKF step.
 
 Each function is one measurement and holds the only call of the code it measures, so a change
 of a kernel's signature is fixed in one place. Each returns its figures (flat keys, as the
@@ -9,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -28,7 +29,8 @@ from coopnav.bench._scene import (
     radio_step_s,
 )
 from coopnav.bench._settings import BenchSettings, Log
-from coopnav.bench._timing import best_of, best_of_one_thread, mean_step_time
+from coopnav.bench._timing import best_of, best_of_one_thread, mean_step_time, mean_step_times
+from coopnav.config import resolve_config
 from coopnav.estimation import (
     MagneticParticleFilter,
     ParticleFilterSettings,
@@ -38,7 +40,7 @@ from coopnav.estimation import (
 )
 from coopnav.estimation._weight_grid import WeightGrid, weight_grid
 from coopnav.estimation.likelihoods import LIKELIHOODS
-from coopnav.estimation.offsets import no_offsets
+from coopnav.estimation.offsets import OffsetModel, no_offsets
 from coopnav.maps import KernelGrid
 from coopnav.maps._interp import BILINEAR, interpolate_points
 
@@ -50,6 +52,11 @@ INTERP_SIGMA_M = 300.0
 INITIAL_SIGMA_HEADING_RAD = 0.01
 #: The propagation kernel's gamma random walk per step (the authors' 0.001 deg).
 BENCH_GAMMA_SIGMA_RAD = math.radians(0.001)
+#: Group size of the offsets measurement (the paper's baseline, as in the faults study).
+OFFSETS_UAVS = 8
+#: The map's stated error of the offsets measurement's filter with map states, nT (the faults
+#: study's realistic case).
+OFFSETS_MAP_ERROR_NT = 10.0
 
 
 def weight_kernel(settings: BenchSettings, log: Log) -> dict[str, Any]:
@@ -168,29 +175,12 @@ def scipy_bilinear(grid: KernelGrid, xs: NDArray[np.float64], ys: NDArray[np.flo
 def filter_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
     """One CML particle filter step (predict, weigh, normalize, ESS, resample when due).
 
-    UAV 0's filter follows its group east at the paper's mean speed; every step is the radio
-    step's odometry samples and the group's readings. Figure: mean milliseconds per step.
+    UAV 0's filter follows its group east at the paper's mean speed (:func:`cml_steps`).
+    Figure: mean milliseconds per step.
     """
     scene = GroupScene.on_default_map(settings.kernel_uavs)
-    rng = np.random.default_rng(SEED)
     steps = settings.filter_steps
-    dt, samples = odometry_samples()
-    speed = np.full(samples, PAPER.trajectory.speed_mean_mps)
-    yaw_rate = np.zeros(samples)
-    sigma_v, sigma_yaw_rate = odometry_sigmas()
-    step_east_m = radio_step_s() * PAPER.trajectory.speed_mean_mps
-    readings = [scene.readings(rng, (k + 1) * step_east_m) for k in range(steps + 1)]
-    filter_settings = dataclasses.replace(ParticleFilterSettings.from_config(PAPER.filter),
-                                          n_particles=settings.filter_particles)
-    cml = MagneticParticleFilter(scene.magnetic_map, filter_settings,
-                                 [*scene.origin_xy_m, 0.0], CLOUD_SIGMA_XY_M,
-                                 INITIAL_SIGMA_HEADING_RAD, rng, with_gamma=True)
-    sigma_mag = PAPER.sensors.sigma_mag_nt
-
-    def step(k: int) -> None:
-        cml.predict(speed, yaw_rate, dt, sigma_v, sigma_yaw_rate)
-        cml.update(scene.rel_xy_m, readings[k], sigma_mag, (k + 1) * radio_step_s())
-
+    filter_settings, (step,) = cml_steps(scene, settings.filter_particles, steps, [None])
     step_s = mean_step_time(step, steps)
     log(f"  filter step {1e3 * step_s:.3g} ms")
     return {
@@ -198,6 +188,83 @@ def filter_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
         "filter_settings": {"particles": settings.filter_particles, "uavs": scene.n_uavs,
                             "steps": steps, "resampling": filter_settings.resampling},
     }
+
+
+def offsets_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """The CML filter step with the magnetic offsets estimated against the same step without.
+
+    Three filters of UAV 0 in a group of :data:`OFFSETS_UAVS` follow it east on the same
+    readings (:func:`cml_steps`), taking turns step by step (:func:`mean_step_times`): no
+    offsets, the offsets' magnetometer states (one per UAV), and those plus the map's error
+    states (:data:`OFFSETS_MAP_ERROR_NT`). Figures: mean milliseconds per step of each, and
+    each step with offsets over the step without.
+    """
+    scene = GroupScene.on_default_map(OFFSETS_UAVS)
+    steps = settings.offsets_steps
+    models = [None, offset_model(OFFSETS_UAVS, 0.0),
+              offset_model(OFFSETS_UAVS, OFFSETS_MAP_ERROR_NT)]
+    filter_settings, steppers = cml_steps(scene, settings.filter_particles, steps, models)
+    plain_s, offsets_s, map_s = mean_step_times(steppers, steps)
+    log(f"  filter step at N = {OFFSETS_UAVS} {1e3 * plain_s:.3g} ms, with offsets "
+        f"{1e3 * offsets_s:.3g} ms, with map states too {1e3 * map_s:.3g} ms")
+    return {
+        "filter_n8_step_ms": 1e3 * plain_s,
+        "filter_offsets_step_ms": 1e3 * offsets_s,
+        "filter_offsets_map_step_ms": 1e3 * map_s,
+        "filter_offsets_step_ratio": offsets_s / plain_s,
+        "filter_offsets_map_step_ratio": map_s / plain_s,
+        "offsets_settings": {"particles": settings.filter_particles, "uavs": scene.n_uavs,
+                             "steps": steps, "resampling": filter_settings.resampling,
+                             "states": [0 if model is None else model.n_states
+                                        for model in models],
+                             "map_error_nt": OFFSETS_MAP_ERROR_NT},
+    }
+
+
+def offset_model(n_uavs: int, map_error_nt: float) -> OffsetModel:
+    """The offsets' model of the ``paper`` preset for a group of ``n_uavs`` with
+    ``filter.offsets = estimated`` and the map's stated error ``map_error_nt`` (0: no map
+    states)."""
+    config = resolve_config(None, "paper", [f"scenario.n_uavs={n_uavs}",
+                                            "filter.offsets=estimated",
+                                            f"map.error_std_nt={map_error_nt!r}"])
+    return OffsetModel.from_config(config)
+
+
+def cml_steps(scene: GroupScene, particles: int, steps: int,
+              offsets: Sequence[OffsetModel | None]
+              ) -> tuple[ParticleFilterSettings, list[Callable[[int], None]]]:
+    """The paper's filter settings at ``particles``, and a step function per offsets model
+    (None: no offsets) of a CML filter of UAV 0 of ``scene``.
+
+    Every filter starts from the same cloud and follows the group east at the paper's mean
+    speed; its step ``k`` (0 to ``steps``) is a predict through the radio step's odometry
+    samples and an update by the group's readings there, the same readings for every filter.
+    """
+    rng = np.random.default_rng(SEED)
+    dt, samples = odometry_samples()
+    speed = np.full(samples, PAPER.trajectory.speed_mean_mps)
+    yaw_rate = np.zeros(samples)
+    sigma_v, sigma_yaw_rate = odometry_sigmas()
+    step_east_m = radio_step_s() * PAPER.trajectory.speed_mean_mps
+    readings = [scene.readings(rng, (k + 1) * step_east_m) for k in range(steps + 1)]
+    filter_settings = dataclasses.replace(ParticleFilterSettings.from_config(PAPER.filter),
+                                          n_particles=particles)
+    sigma_mag = PAPER.sensors.sigma_mag_nt
+
+    def stepper(model: OffsetModel | None) -> Callable[[int], None]:
+        cml = MagneticParticleFilter(scene.magnetic_map, filter_settings,
+                                     [*scene.origin_xy_m, 0.0], CLOUD_SIGMA_XY_M,
+                                     INITIAL_SIGMA_HEADING_RAD, np.random.default_rng(SEED),
+                                     with_gamma=True, offsets=model)
+
+        def step(k: int) -> None:
+            cml.predict(speed, yaw_rate, dt, sigma_v, sigma_yaw_rate)
+            cml.update(scene.rel_xy_m, readings[k], sigma_mag, (k + 1) * radio_step_s())
+
+        return step
+
+    return filter_settings, [stepper(model) for model in offsets]
 
 
 def ekf_step(settings: BenchSettings, log: Log) -> dict[str, Any]:

@@ -22,6 +22,7 @@ MEASUREMENTS: dict[str, Measurement] = {
     "kernel": _cases.weight_kernel,
     "interp": _cases.map_interpolation,
     "filter": _cases.filter_step,
+    "offsets": _cases.offsets_step,
     "ekf": _cases.ekf_step,
     "floor": _cases.kernel_floor,
     "trials": _flights.trials,

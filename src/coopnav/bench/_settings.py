@@ -26,6 +26,9 @@ class BenchSettings:
         Points of the map-interpolation measurement.
     filter_particles, filter_steps
         Particles of the filter-step measurement and steps averaged over.
+    offsets_steps
+        Steps averaged over in the offsets measurement (the filter with and without offset
+        states, at ``filter_particles``, taking turns).
     ekf_uavs, ekf_steps
         Group size of the EKF-step measurement and steps averaged over.
     trial_duration_s, trial_particles
@@ -49,6 +52,7 @@ class BenchSettings:
     interp_points: int
     filter_particles: int
     filter_steps: int
+    offsets_steps: int
     ekf_uavs: int
     ekf_steps: int
     trial_duration_s: float
@@ -66,16 +70,17 @@ class BenchSettings:
 FULL = BenchSettings(
     quick=False, kernel_particles=10_000, kernel_uavs=16, kernel_repeats=7,
     kernel_budget_s=1.0,
-    interp_points=2_000_000, filter_particles=10_000, filter_steps=100, ekf_uavs=16,
-    ekf_steps=200, trial_duration_s=3600.0, trial_particles=10_000, mc_trials=8, mc_uavs=4,
-    mc_duration_s=600.0, mc_particles=2000, mc_rounds=5, startup_runs=2,
+    interp_points=2_000_000, filter_particles=10_000, filter_steps=100, offsets_steps=1000,
+    ekf_uavs=16, ekf_steps=200, trial_duration_s=3600.0, trial_particles=10_000, mc_trials=8,
+    mc_uavs=4, mc_duration_s=600.0, mc_particles=2000, mc_rounds=5, startup_runs=2,
     breakdown_duration_s=300.0,
 )
 #: ``--quick``: the same measurements, small enough for CI on a busy 2-core machine.
 QUICK = BenchSettings(
     quick=True, kernel_particles=10_000, kernel_uavs=16, kernel_repeats=3,
     kernel_budget_s=0.05,
-    interp_points=200_000, filter_particles=10_000, filter_steps=20, ekf_uavs=16, ekf_steps=50,
+    interp_points=200_000, filter_particles=10_000, filter_steps=20, offsets_steps=100,
+    ekf_uavs=16, ekf_steps=50,
     trial_duration_s=60.0, trial_particles=1000, mc_trials=4, mc_uavs=4, mc_duration_s=30.0,
     mc_particles=500, mc_rounds=1, startup_runs=2, breakdown_duration_s=10.0,
 )

@@ -1,4 +1,5 @@
-"""The performance targets of issues 7 and 18, judged against a full run's figures."""
+"""The performance targets of issues 7 and 18 and of the self-calibrating CML, judged against a
+full run's figures."""
 
 from __future__ import annotations
 
@@ -28,7 +29,9 @@ class Target(NamedTuple):
 
 
 #: Targets on the 2-core development machine (issue 7, "Targets on this 2-core machine";
-#: issue 18, the trials beside other programs).
+#: issue 18, the trials beside other programs; the self-calibrating CML, a filter step with the
+#: offsets estimated at most 1.5 times the step without; the step with the map's error states
+#: too is measured, not judged).
 TARGETS = (
     Target("kernel_updates_per_s", ">=", 6e8),
     Target("kernel_speedup", ">=", 30.0),
@@ -41,6 +44,7 @@ TARGETS = (
     Target("trial_tracked_loaded_slowdown", "<=", 1.6),
     Target("trial_per_vehicle_loaded_slowdown", "<=", 1.6),
     Target("trial_tracked_low_priority_slowdown", "<=", 1.3),
+    Target("filter_offsets_step_ratio", "<=", 1.5),
 )
 
 

@@ -1,12 +1,12 @@
 """Timing and memory primitives of the benchmark: best-of-R (on all numba threads or one),
-mean per step, peak RSS."""
+mean per step (of one stepper, or of several taking turns), peak RSS."""
 
 from __future__ import annotations
 
 import resource
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numba
 
@@ -65,6 +65,26 @@ def mean_step_time(step: Callable[[int], object], steps: int) -> float:
     for k in range(1, steps + 1):
         step(k)
     return (time.perf_counter() - start) / steps
+
+
+def mean_step_times(steps: Sequence[Callable[[int], object]], count: int) -> list[float]:
+    """Mean wall time of ``step(1) .. step(count)`` of each of ``steps``, s, after an untimed
+    ``step(0)`` of each; the steps take turns, step k of every one before step k + 1 of any.
+
+    For comparing steps that move a state along on a busy machine: a spell of load there
+    falls on all of them alike, where timing one after the other would put it on one.
+    """
+    if count < 1:
+        raise ValueError(f"count must be >= 1, got {count}")
+    for step in steps:
+        step(0)
+    totals = [0.0] * len(steps)
+    for k in range(1, count + 1):
+        for i, step in enumerate(steps):
+            start = time.perf_counter()
+            step(k)
+            totals[i] += time.perf_counter() - start
+    return [total / count for total in totals]
 
 
 def peak_rss_mb(who: int = resource.RUSAGE_SELF) -> float:
