@@ -298,10 +298,13 @@ class FilterConfig(Section):
         30.0, ge=0, le=1e5, description="with offsets = estimated: prior std of the group's "
         "common offset (the map's level), nT")
     offset_walk_nt: float = Field(
-        0.02, ge=0, le=1e3, description="with offsets = estimated: random-walk density of "
+        0.005, ge=0, le=1e3, description="with offsets = estimated: random-walk density of "
         "each UAV's own offset (drift), nT/sqrt(s)")
+    offset_drift_ntps: float = Field(
+        0.01, ge=0, le=1e3, description="with offsets = estimated: prior std of the group's "
+        "common drift rate, nT/s; 0: no drift state")
     offset_common_walk_nt: float = Field(
-        0.02, ge=0, le=1e3, description="with offsets = estimated: random-walk density of "
+        0.005, ge=0, le=1e3, description="with offsets = estimated: random-walk density of "
         "the common offset, nT/sqrt(s)")
 
     @field_validator("resampling", "likelihood", "backend")

@@ -20,8 +20,8 @@ from coopnav.estimation.particle import MagneticParticleFilter, ParticleFilterSe
 from coopnav.maps import MagneticMap
 
 MODEL = OffsetModel(n_uavs=3, sigma_nt=20.0, common_sigma_nt=15.0, walk_nt=0.1,
-                    common_walk_nt=0.05, map_sigma_nt=8.0, map_correlation_m=2000.0,
-                    speed_mps=50.0)
+                    common_walk_nt=0.05, drift_sigma_ntps=0.02, map_sigma_nt=8.0,
+                    map_correlation_m=2000.0, speed_mps=50.0)
 
 
 def dense_update(mean, covariance, h, z, r):
@@ -39,15 +39,22 @@ def reading_matrix(model, uavs):
     return h
 
 
-def test_the_model_has_a_bias_and_a_map_state_per_uav():
-    assert MODEL.names == ("bias_0", "bias_1", "bias_2", "map_0", "map_1", "map_2")
+def test_the_model_has_a_bias_and_a_map_state_per_uav_and_a_common_drift():
+    assert MODEL.names == ("bias_0", "bias_1", "bias_2", "drift", "map_0", "map_1", "map_2")
     assert MODEL.tau_s == pytest.approx(40.0)
-    np.testing.assert_array_equal(MODEL.reading_states(np.array([2, 0])), [[2, 5], [0, 3]])
+    np.testing.assert_array_equal(MODEL.reading_states(np.array([2, 0])), [[2, 6], [0, 4]])
+    assert MODEL.names[MODEL.map_states] == ("map_0", "map_1", "map_2")
     prior = MODEL.prior()
     assert prior[0, 0] == pytest.approx(20.0**2 + 15.0**2)
     assert prior[0, 1] == pytest.approx(15.0**2)
-    assert prior[3, 3] == pytest.approx(64.0) and prior[0, 3] == 0.0
-    np.testing.assert_allclose(np.linalg.eigvalsh(prior).min() > 0, True)
+    assert prior[3, 3] == pytest.approx(0.02**2) and prior[0, 3] == 0.0
+    assert prior[4, 4] == pytest.approx(64.0) and prior[0, 4] == 0.0
+    assert np.linalg.eigvalsh(prior).min() > 0
+    # Over dt: each bias gains drift * dt, the map part decays, the drift stays.
+    phi = MODEL.transition(2.0)
+    np.testing.assert_allclose(phi @ np.array([1.0, 2.0, 3.0, 0.5, 8.0, 8.0, 8.0]),
+                               [2.0, 3.0, 4.0, 0.5, *(8.0 * np.exp(-2.0 / 40.0),) * 3])
+    assert MODEL.process_noise(2.0, np.zeros((3, 2)))[3].sum() == 0.0
     without_map = OffsetModel(n_uavs=2, sigma_nt=1.0, common_sigma_nt=1.0, walk_nt=0.0,
                               common_walk_nt=0.0)
     assert without_map.names == ("bias_0", "bias_1") and not without_map.with_map
@@ -59,8 +66,9 @@ def test_the_map_part_keeps_its_stationary_variance_and_correlates_close_uavs():
     for _ in range(500):
         phi = MODEL.transition(0.2)
         covariance = time_update(covariance, phi, MODEL.process_noise(0.2, rel))
-    map_part = covariance[3:, 3:]
+    map_part = covariance[4:, 4:]
     np.testing.assert_allclose(np.diag(map_part), 64.0, rtol=1e-9)
+    assert np.all(covariance[:4, 4:] == 0.0)
     # 500 steps of 0.2 s are 2.5 time constants: the correlation has grown most of the way.
     expected = np.exp(-0.5 * (1000.0 / 2000.0) ** 2) * (1 - np.exp(-2 * 100.0 / 40.0))
     assert map_part[0, 1] / 64.0 == pytest.approx(expected, rel=1e-9)
@@ -73,13 +81,13 @@ def test_the_map_part_keeps_its_stationary_variance_and_correlates_close_uavs():
 
 def test_sequential_gains_equal_the_dense_kalman_update():
     rng = np.random.default_rng(1)
-    a = rng.normal(size=(6, 6))
-    covariance = a @ a.T + 6 * np.eye(6)
+    a = rng.normal(size=(7, 7))
+    covariance = a @ a.T + 7 * np.eye(7)
     uavs = np.array([0, 2, 1])
     states = MODEL.reading_states(uavs)
     r = np.array([4.0, 9.0, 1.0])
     z = rng.normal(0.0, 10.0, 3)
-    mean = rng.normal(0.0, 5.0, 6)
+    mean = rng.normal(0.0, 5.0, 7)
     gains, innovation_var, posterior = sequential_gains(covariance, states, r)
     sequential = mean.copy()
     log_weight = 0.0
@@ -111,12 +119,12 @@ def test_calibration_is_the_dense_kalman_filter_of_the_offsets():
     mean, covariance = calibrate(MODEL, navigation_map,
                                  Calibration(time_s, positions, readings), sigma)
     # The same filter in dense matrices, written from the model's definition.
-    expected_mean = np.zeros(6)
+    expected_mean = np.zeros(7)
     expected_cov = MODEL.prior()
     last = time_s[0]
     for t, xy, z in zip(time_s, positions, readings, strict=True):
         if t > last:
-            phi = np.diag(MODEL.transition(t - last))
+            phi = MODEL.transition(t - last)
             expected_mean = phi @ expected_mean
             expected_cov = phi @ expected_cov @ phi.T + MODEL.process_noise(t - last, xy - xy[0])
         last = t
@@ -125,14 +133,14 @@ def test_calibration_is_the_dense_kalman_filter_of_the_offsets():
         residual = z[used] - navigation_map.interpolate(xy[used, 0], xy[used, 1])
         expected_mean, expected_cov = dense_update(expected_mean, expected_cov, h, residual,
                                                    np.diag(sigma[used] ** 2))
-    phi = np.diag(MODEL.transition(-last))
+    phi = MODEL.transition(-last)
     expected_mean = phi @ expected_mean
     expected_cov = phi @ expected_cov @ phi.T + MODEL.process_noise(-last, positions[-1]
                                                                    - positions[-1][0])
     np.testing.assert_allclose(mean, expected_mean, rtol=1e-8, atol=1e-8)
     np.testing.assert_allclose(covariance, expected_cov, rtol=1e-8, atol=1e-8)
     # Forty readings each at 3 nT pin the three offsets (bias plus map part) near the truth.
-    total = mean[:3] + mean[3:]
+    total = mean[:3] + mean[4:]
     np.testing.assert_allclose(total, [30.0, -10.0, 5.0], atol=3.0)
 
 

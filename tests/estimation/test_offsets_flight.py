@@ -40,6 +40,16 @@ def test_offsets_converge_on_constant_biases(small_map):
     assert error(record) < 0.5 * error(plain)
 
 
+def test_a_common_drift_is_learnt_as_a_rate(small_map):
+    config = resolve_config(overrides=[*BIASED[:3], "faults.mag_bias={drift_ntps=0.05}",
+                                       "scenario.duration_s=300", "filter.particles=500",
+                                       "trajectory.start_margin_m=2000"])
+    record = run_trial(config, 5, small_map)
+    # 15 nT of drift by the end, followed within a few nT by every UAV's offset.
+    np.testing.assert_allclose(record.true_offset_nt[-1], 0.05 * record.time_s[-1])
+    assert final_offset_errors(record).max() < 3.0
+
+
 @pytest.mark.slow
 def test_offsets_converge_over_an_hour():
     config = resolve_config(overrides=[*BIASED, "scenario.duration_s=3600",

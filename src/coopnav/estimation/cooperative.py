@@ -241,10 +241,11 @@ class CooperativeEstimator:
         sigma = np.sqrt(np.maximum(np.diag(covariance), 0.0))
         n = self.n
         nan = np.full(n, np.nan)
+        maps = pf.offsets.map_states
         with_map = pf.offsets.with_map
         return {"offset_nt": mean[:n], "offset_sigma_nt": sigma[:n],
-                "map_offset_nt": mean[n:] if with_map else nan,
-                "map_offset_sigma_nt": sigma[n:] if with_map else nan}
+                "map_offset_nt": mean[maps] if with_map else nan,
+                "map_offset_sigma_nt": sigma[maps] if with_map else nan}
 
     def ranges_by_pair(self) -> NDArray[np.int64] | None:
         """``(N, N)``: the ranges of each pair (i < j, upper triangle) that reached the tracked

@@ -6,12 +6,16 @@ white noise ``v_j ~ N(0, R_j)``. The offset is the sum of two parts, each a stat
 filter:
 
 - the **magnetometer part** ``c_j`` (state ``bias_j``): a constant (turn-on bias, and the
-  map's level error) plus a random walk (drift). A constant plus a random walk is one random
-  walk started from the constant's prior, so it is one state. The group's parts are
-  correlated: a common part (the map's level, a drift every sensor shares) and each UAV's own,
+  map's level error) plus a random walk. A constant plus a random walk is one random walk
+  started from the constant's prior, so it is one state. The group's parts are correlated: a
+  common part (the map's level, a wander every sensor shares) and each UAV's own,
   ``cov(c_i, c_j) = s_common^2 + [i = j] s_own^2`` at the start, and likewise for the walk's
   increments. One biased UAV is then told apart by the others, and the group's absolute level
   is not given away.
+- the **common drift** ``d`` (state ``drift``, present when its prior std is > 0): a rate,
+  nT/s, that every ``c_j`` follows, ``c_j += d dt``. A drift is a ramp, which no map feature
+  mimics for long, so a rate state learns it at a small cost in the map's information, where
+  a random walk loose enough to follow it would also soak up the map's slow features.
 - the **map part** ``e_j`` (state ``map_j``, present when the map's error is given): the map's
   error along the UAV's track, a first-order Gauss-Markov process (FOGM) of std ``s_map`` and
   time constant ``tau = L / v`` (correlation length over speed), correlated between UAVs as the
@@ -59,6 +63,8 @@ class OffsetModel:
         Prior std of each UAV's own constant and of the group's common one, nT.
     walk_nt, common_walk_nt
         Random-walk density of each UAV's own drift and of the common drift, nT/sqrt(s).
+    drift_sigma_ntps
+        Prior std of the common drift rate, nT/s (0: no drift state).
     map_sigma_nt
         Std of the map's error, nT (0: no map states).
     map_correlation_m
@@ -72,6 +78,7 @@ class OffsetModel:
     common_sigma_nt: float
     walk_nt: float
     common_walk_nt: float
+    drift_sigma_ntps: float = 0.0
     map_sigma_nt: float = 0.0
     map_correlation_m: float = 2000.0
     speed_mps: float = 50.0
@@ -80,7 +87,7 @@ class OffsetModel:
         if self.n_uavs < 1:
             raise ValueError(f"n_uavs must be >= 1, got {self.n_uavs}")
         for name in ("sigma_nt", "common_sigma_nt", "walk_nt", "common_walk_nt",
-                     "map_sigma_nt"):
+                     "drift_sigma_ntps", "map_sigma_nt"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value}")
@@ -94,6 +101,7 @@ class OffsetModel:
         return cls(n_uavs=config.scenario.n_uavs, sigma_nt=f.offset_sigma_nt,
                    common_sigma_nt=f.offset_common_sigma_nt, walk_nt=f.offset_walk_nt,
                    common_walk_nt=f.offset_common_walk_nt,
+                   drift_sigma_ntps=f.offset_drift_ntps,
                    map_sigma_nt=config.map.error_std_nt,
                    map_correlation_m=config.map.error_correlation_m,
                    speed_mps=config.trajectory.speed_mean_mps)
@@ -104,10 +112,29 @@ class OffsetModel:
         return self.map_sigma_nt > 0
 
     @property
+    def with_drift(self) -> bool:
+        """Whether the model has the common drift state."""
+        return self.drift_sigma_ntps > 0
+
+    @property
     def names(self) -> tuple[str, ...]:
-        """The states: ``bias_0 .. bias_{N-1}``, then ``map_0 .. map_{N-1}`` if any."""
-        parts = ("bias", "map") if self.with_map else ("bias",)
-        return tuple(f"{part}_{j}" for part in parts for j in range(self.n_uavs))
+        """The states: ``bias_0 .. bias_{N-1}``, then ``drift`` and ``map_0 .. map_{N-1}`` if
+        any."""
+        n = range(self.n_uavs)
+        drift = ("drift",) if self.with_drift else ()
+        maps = tuple(f"map_{j}" for j in n) if self.with_map else ()
+        return (*(f"bias_{j}" for j in n), *drift, *maps)
+
+    @property
+    def _map_first(self) -> int:
+        """The row of ``map_0``."""
+        return self.n_uavs + int(self.with_drift)
+
+    @property
+    def map_states(self) -> slice:
+        """The rows of ``map_0 .. map_{N-1}`` (empty without map states)."""
+        first = self._map_first
+        return slice(first, first + self.n_uavs if self.with_map else first)
 
     @property
     def n_states(self) -> int:
@@ -122,42 +149,46 @@ class OffsetModel:
     def reading_states(self, uavs: NDArray[np.int64]) -> NDArray[np.int64]:
         """``(K, parts)``: the states whose sum is the offset of each reading, by its UAV."""
         uavs = np.asarray(uavs, dtype=np.int64)
-        columns = [uavs, uavs + self.n_uavs] if self.with_map else [uavs]
+        columns = [uavs, uavs + self._map_first] if self.with_map else [uavs]
         return np.ascontiguousarray(np.column_stack(columns))
 
     def prior(self) -> NDArray[np.float64]:
-        """``(S, S)`` covariance at the start: the constants' prior, the map part stationary."""
-        n = self.n_uavs
-        bias = _group_covariance(n, self.sigma_nt, self.common_sigma_nt)
-        if not self.with_map:
-            return bias
-        out = np.zeros((2 * n, 2 * n))
-        out[:n, :n] = bias
-        # The map part's correlation between UAVs is set as they fly (process_noise); at the
-        # start it is taken uncorrelated, each at its stationary std.
-        out[n:, n:] = self.map_sigma_nt**2 * np.eye(n)
+        """``(S, S)`` covariance at the start: the constants' and the drift's priors, the map
+        part stationary."""
+        n, first = self.n_uavs, self._map_first
+        out = np.zeros((self.n_states, self.n_states))
+        out[:n, :n] = _group_covariance(n, self.sigma_nt, self.common_sigma_nt)
+        if self.with_drift:
+            out[n, n] = self.drift_sigma_ntps**2
+        if self.with_map:
+            # The map part's correlation between UAVs is set as they fly (process_noise); at
+            # the start it is taken uncorrelated, each at its stationary std.
+            out[first:, first:] = self.map_sigma_nt**2 * np.eye(n)
         return out
 
     def transition(self, dt_s: float) -> NDArray[np.float64]:
-        """``(S,)`` the diagonal of the transition over ``dt_s``: 1 for the random walks,
-        ``exp(-dt / tau)`` for the map's FOGM."""
-        n = self.n_uavs
-        if not self.with_map:
-            return np.ones(n)
-        return np.concatenate([np.ones(n), np.full(n, math.exp(-dt_s / self.tau_s))])
+        """``(S, S)`` the transition over ``dt_s``: 1 on the diagonal for the random walks and
+        the drift, ``dt`` from the drift to every ``bias_j``, ``exp(-dt / tau)`` for the map's
+        FOGM."""
+        n, first = self.n_uavs, self._map_first
+        out = np.eye(self.n_states)
+        if self.with_drift:
+            out[:n, n] = dt_s
+        if self.with_map:
+            out[first:, first:] *= math.exp(-dt_s / self.tau_s)
+        return out
 
     def process_noise(self, dt_s: float, rel_xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """``(S, S)`` process noise over ``dt_s``, the map part's correlation from the UAVs'
         relative positions ``rel_xy`` ``(N, 2)`` (m; a UAV with no finite one is uncorrelated
-        with the others)."""
-        n = self.n_uavs
-        walk = _group_covariance(n, self.walk_nt, self.common_walk_nt) * dt_s
-        if not self.with_map:
-            return walk
-        out = np.zeros((2 * n, 2 * n))
-        out[:n, :n] = walk
-        phi = math.exp(-dt_s / self.tau_s)
-        out[n:, n:] = (1.0 - phi * phi) * self.map_sigma_nt**2 * self.map_correlation(rel_xy)
+        with the others). The drift is constant: no noise."""
+        n, first = self.n_uavs, self._map_first
+        out = np.zeros((self.n_states, self.n_states))
+        out[:n, :n] = _group_covariance(n, self.walk_nt, self.common_walk_nt) * dt_s
+        if self.with_map:
+            phi = math.exp(-dt_s / self.tau_s)
+            out[first:, first:] = ((1.0 - phi * phi) * self.map_sigma_nt**2
+                                   * self.map_correlation(rel_xy))
         return out
 
     def map_correlation(self, rel_xy: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -180,8 +211,8 @@ def _group_covariance(n: int, own: float, common: float) -> NDArray[np.float64]:
 
 def time_update(covariance: NDArray[np.float64], phi: NDArray[np.float64],
                 noise: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``Phi P Phi' + Q`` for a diagonal ``Phi`` (its diagonal ``phi``)."""
-    return np.asarray(phi[:, None] * covariance * phi[None, :] + noise)
+    """``Phi P Phi' + Q``."""
+    return np.asarray(phi @ covariance @ phi.T + noise)
 
 
 def sequential_gains(covariance: NDArray[np.float64], states: NDArray[np.int64],
@@ -276,7 +307,7 @@ def _predict(model: OffsetModel, mean: NDArray[np.float64], covariance: NDArray[
     if dt_s <= 0:
         return mean, covariance
     phi = model.transition(dt_s)
-    return phi * mean, time_update(covariance, phi, model.process_noise(dt_s, rel_xy))
+    return phi @ mean, time_update(covariance, phi, model.process_noise(dt_s, rel_xy))
 
 
 def no_offsets(n_particles: int, n_readings: int

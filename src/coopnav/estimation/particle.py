@@ -459,8 +459,9 @@ class MagneticParticleFilter:
         dt = time_s - self._offset_time_s
         self._offset_time_s = time_s
         phi = model.transition(dt)
-        if model.with_map:
-            self._state[self._rows.offsets] *= phi[:, None]
+        if model.with_map or model.with_drift:
+            offsets = self._state[self._rows.offsets]
+            offsets[:] = phi @ offsets
         prior = time_update(self._offset_covariance, phi, model.process_noise(dt, rel_xy))
         self._offset_covariance = prior
         states = model.reading_states(uavs)
