@@ -79,6 +79,24 @@ def test_the_map_part_keeps_its_stationary_variance_and_correlates_close_uavs():
     assert lost[0, 1] == 0.0 and lost[1, 1] == 1.0 and lost[0, 2] > 0.99
 
 
+@pytest.mark.parametrize("order", [1, 2])
+def test_the_map_process_is_stationary_at_its_std_and_decays_as_designed(order):
+    model = OffsetModel(n_uavs=2, sigma_nt=1.0, common_sigma_nt=0.0, walk_nt=0.0,
+                        common_walk_nt=0.0, map_sigma_nt=20.0, map_order=order)
+    assert model.names[model.map_states] == ("map_0", "map_1")
+    assert len(model.names) == 2 + 2 * order
+    rel = np.array([[0.0, 0.0], [0.0, 1000.0]])
+    prior = model.prior()
+    for dt in (0.2, 3.0):
+        phi = model.transition(dt)
+        kept = time_update(prior, phi, model.process_noise(dt, rel))
+        np.testing.assert_allclose(np.diag(kept)[model.map_states], 400.0, rtol=1e-9)
+    # The autocorrelation after one time constant: exp(-1), or 2 exp(-1) for the second order.
+    phi = model.transition(model.tau_s)
+    expected = np.exp(-1.0) * (1.0 if order == 1 else 2.0)
+    assert (phi @ prior)[2, 2] / prior[2, 2] == pytest.approx(expected, rel=1e-9)
+
+
 def test_sequential_gains_equal_the_dense_kalman_update():
     rng = np.random.default_rng(1)
     a = rng.normal(size=(7, 7))

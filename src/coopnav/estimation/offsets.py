@@ -17,10 +17,16 @@ filter:
   mimics for long, so a rate state learns it at a small cost in the map's information, where
   a random walk loose enough to follow it would also soak up the map's slow features.
 - the **map part** ``e_j`` (state ``map_j``, present when the map's error is given): the map's
-  error along the UAV's track, a first-order Gauss-Markov process (FOGM) of std ``s_map`` and
-  time constant ``tau = L / v`` (correlation length over speed), correlated between UAVs as the
-  error field is over the ground, ``corr(e_i, e_j) = exp(-d_ij^2 / (2 L^2))`` at their distance
-  ``d_ij``: the UAVs close together share it.
+  error along the UAV's track, a Gauss-Markov process of std ``s_map`` and time constant
+  ``tau = L / v`` (correlation length over speed), correlated between UAVs as the error field
+  is over the ground, ``corr(e_i, e_j) = exp(-d_ij^2 / (2 L^2))`` at their distance ``d_ij``:
+  the UAVs close together share it. First order (``fogm``, autocorrelation
+  ``exp(-|t| / tau)``), or second order (``gm2``, critically damped, with the rate
+  ``map_rate_j`` as a second state: autocorrelation ``(1 + |t| / tau) exp(-|t| / tau)``, whose
+  curvature at 0 is the Gaussian field's, ``1 - t^2 / (2 tau^2)``). The first order's
+  spectrum falls as ``f^-2``, so it tells the filter that the error has power at short scales
+  where a smooth field has none, and the filter then distrusts the map's small features, which
+  carry the position; the second order's falls as ``f^-4``.
 
 The offsets enter the readings linearly (``H`` picks ``bias_j`` and ``map_j`` for reading j,
 whatever the particle), so the particle filter carries them Rao-Blackwellized (Doucet et al.,
@@ -45,6 +51,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import linalg
 
 if TYPE_CHECKING:
     from coopnav.config import Config
@@ -69,6 +76,8 @@ class OffsetModel:
         Std of the map's error, nT (0: no map states).
     map_correlation_m
         Correlation length ``L`` of the map's error, m.
+    map_order
+        Order of the map part's Gauss-Markov process, 1 or 2.
     speed_mps
         The speed that turns ``L`` into the FOGM's time constant ``L / speed``, m/s.
     """
@@ -81,6 +90,7 @@ class OffsetModel:
     drift_sigma_ntps: float = 0.0
     map_sigma_nt: float = 0.0
     map_correlation_m: float = 2000.0
+    map_order: int = 1
     speed_mps: float = 50.0
 
     def __post_init__(self) -> None:
@@ -93,6 +103,8 @@ class OffsetModel:
                 raise ValueError(f"{name} must be finite and >= 0, got {value}")
         if not (self.map_correlation_m > 0 and self.speed_mps > 0):
             raise ValueError("map_correlation_m and speed_mps must be > 0")
+        if self.map_order not in (1, 2):
+            raise ValueError(f"map_order must be 1 or 2, got {self.map_order}")
 
     @classmethod
     def from_config(cls, config: Config) -> OffsetModel:
@@ -104,6 +116,7 @@ class OffsetModel:
                    drift_sigma_ntps=f.offset_drift_ntps,
                    map_sigma_nt=config.map.error_std_nt,
                    map_correlation_m=config.map.error_correlation_m,
+                   map_order={"fogm": 1, "gm2": 2}[f.offset_map_model],
                    speed_mps=config.trajectory.speed_mean_mps)
 
     @property
@@ -122,7 +135,8 @@ class OffsetModel:
         any."""
         n = range(self.n_uavs)
         drift = ("drift",) if self.with_drift else ()
-        maps = tuple(f"map_{j}" for j in n) if self.with_map else ()
+        parts = ("map", "map_rate")[:self.map_order] if self.with_map else ()
+        maps = tuple(f"{part}_{j}" for part in parts for j in n)
         return (*(f"bias_{j}" for j in n), *drift, *maps)
 
     @property
@@ -132,7 +146,8 @@ class OffsetModel:
 
     @property
     def map_states(self) -> slice:
-        """The rows of ``map_0 .. map_{N-1}`` (empty without map states)."""
+        """The rows of ``map_0 .. map_{N-1}``, the map part the readings see (empty without
+        map states)."""
         first = self._map_first
         return slice(first, first + self.n_uavs if self.with_map else first)
 
@@ -163,7 +178,7 @@ class OffsetModel:
         if self.with_map:
             # The map part's correlation between UAVs is set as they fly (process_noise); at
             # the start it is taken uncorrelated, each at its stationary std.
-            out[first:, first:] = self.map_sigma_nt**2 * np.eye(n)
+            out[first:, first:] = np.kron(self._map_process(0.0)[2], np.eye(n))
         return out
 
     def transition(self, dt_s: float) -> NDArray[np.float64]:
@@ -175,7 +190,7 @@ class OffsetModel:
         if self.with_drift:
             out[:n, n] = dt_s
         if self.with_map:
-            out[first:, first:] *= math.exp(-dt_s / self.tau_s)
+            out[first:, first:] = np.kron(self._map_process(dt_s)[0], np.eye(n))
         return out
 
     def process_noise(self, dt_s: float, rel_xy: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -186,10 +201,34 @@ class OffsetModel:
         out = np.zeros((self.n_states, self.n_states))
         out[:n, :n] = _group_covariance(n, self.walk_nt, self.common_walk_nt) * dt_s
         if self.with_map:
-            phi = math.exp(-dt_s / self.tau_s)
-            out[first:, first:] = ((1.0 - phi * phi) * self.map_sigma_nt**2
-                                   * self.map_correlation(rel_xy))
+            out[first:, first:] = np.kron(self._map_process(dt_s)[1],
+                                          self.map_correlation(rel_xy))
         return out
+
+    def _map_process(self, dt_s: float
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """One UAV's map part over ``dt_s``: transition, process noise and stationary
+        covariance, ``(order, order)`` each. First order: ``phi = exp(-dt / tau)``,
+        ``q = (1 - phi^2) s^2``. Second order: ``x = [e, e']``, ``x' = A x + [0, w]`` with
+        ``A = [[0, 1], [-b^2, -2 b]]``, ``b = 1 / tau`` and ``w`` white of density
+        ``4 b^3 s^2`` (stationary ``diag(s^2, b^2 s^2)``), discretized exactly by Van Loan's
+        method (Van Loan, 1978, "Computing integrals involving the matrix exponential", IEEE
+        TAC 23(3))."""
+        var = self.map_sigma_nt**2
+        if self.map_order == 1:
+            phi = math.exp(-dt_s / self.tau_s)
+            return np.array([[phi]]), np.array([[(1.0 - phi * phi) * var]]), np.array([[var]])
+        b = 1.0 / self.tau_s
+        a = np.array([[0.0, 1.0], [-b * b, -2.0 * b]])
+        noise = np.array([[0.0, 0.0], [0.0, 4.0 * b**3 * var]])
+        block = np.zeros((4, 4))
+        block[:2, :2] = -a
+        block[:2, 2:] = noise
+        block[2:, 2:] = a.T
+        exp = linalg.expm(block * dt_s)
+        phi = exp[2:, 2:].T
+        q = phi @ exp[:2, 2:]
+        return phi, 0.5 * (q + q.T), np.diag([var, b * b * var])
 
     def map_correlation(self, rel_xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """``(N, N)``: ``exp(-d_ij^2 / (2 L^2))`` of the UAVs' distances (the identity's row
