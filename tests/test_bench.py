@@ -438,6 +438,17 @@ def test_peak_rss_is_positive():
     assert peak_rss_mb() > 0
 
 
+def test_the_only_option_names_every_part():
+    import typing
+
+    from coopnav import cli
+
+    annotation = typing.get_type_hints(cli.bench, include_extras=True)["only"]
+    help_text = typing.get_args(annotation)[1].help
+    listed = help_text.split(":", 1)[1].split("(")[0]
+    assert [part.strip() for part in listed.split(",")] == list(PARTS)
+
+
 def test_only_runs_the_named_parts():
     result = run("bench", "--quick", "--only", "ekf")
     assert result.exit_code == 0, result.output
