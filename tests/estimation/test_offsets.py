@@ -97,6 +97,17 @@ def test_the_map_process_is_stationary_at_its_std_and_decays_as_designed(order):
     assert (phi @ prior)[2, 2] / prior[2, 2] == pytest.approx(expected, rel=1e-9)
 
 
+@pytest.mark.parametrize("order", [1, 2])
+def test_advance_is_the_transition(order):
+    model = OffsetModel(n_uavs=3, sigma_nt=1.0, common_sigma_nt=1.0, walk_nt=0.1,
+                        common_walk_nt=0.1, drift_sigma_ntps=0.02, map_sigma_nt=8.0,
+                        map_order=order)
+    means = np.random.default_rng(3).normal(size=(model.n_states, 50))
+    expected = model.transition(0.7) @ means
+    model.advance(means, 0.7)
+    np.testing.assert_allclose(means, expected, rtol=1e-12, atol=1e-12)
+
+
 def test_sequential_gains_equal_the_dense_kalman_update():
     rng = np.random.default_rng(1)
     a = rng.normal(size=(7, 7))

@@ -16,6 +16,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
+from threadpoolctl import threadpool_limits
 
 from coopnav.bench._flights import SCALE_UAVS, TRIAL_UAVS
 from coopnav.bench._gather import gather_sum, node_indices
@@ -197,14 +198,17 @@ def offsets_step(settings: BenchSettings, log: Log) -> dict[str, Any]:
     readings (:func:`cml_steps`), taking turns step by step (:func:`mean_step_times`): no
     offsets, the offsets' magnetometer states (one per UAV), and those plus the map's error
     states (:data:`OFFSETS_MAP_ERROR_NT`). Figures: mean milliseconds per step of each, and
-    each step with offsets over the step without.
+    each step with offsets over the step without. BLAS runs on one thread, as in a trial
+    (:func:`coopnav.simulation.run_trial`): the offsets' small products then cost what they
+    do there, not the wake-up of BLAS threads that compete with numba's.
     """
     scene = GroupScene.on_default_map(OFFSETS_UAVS)
     steps = settings.offsets_steps
     models = [None, offset_model(OFFSETS_UAVS, 0.0),
               offset_model(OFFSETS_UAVS, OFFSETS_MAP_ERROR_NT)]
     filter_settings, steppers = cml_steps(scene, settings.filter_particles, steps, models)
-    plain_s, offsets_s, map_s = mean_step_times(steppers, steps)
+    with threadpool_limits(limits=1, user_api="blas"):
+        plain_s, offsets_s, map_s = mean_step_times(steppers, steps)
     log(f"  filter step at N = {OFFSETS_UAVS} {1e3 * plain_s:.3g} ms, with offsets "
         f"{1e3 * offsets_s:.3g} ms, with map states too {1e3 * map_s:.3g} ms")
     return {

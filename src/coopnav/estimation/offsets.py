@@ -49,6 +49,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 from scipy import linalg
@@ -193,6 +194,23 @@ class OffsetModel:
             out[first:, first:] = np.kron(self._map_process(dt_s)[0], np.eye(n))
         return out
 
+    def advance(self, means: NDArray[np.float64], dt_s: float) -> None:
+        """Apply :meth:`transition` to ``means`` ``(S, M)`` in place, by its structure (the
+        drift added to every bias, the map part's decay), without the ``S x S`` product."""
+        n, maps = self.n_uavs, self.map_states
+        if self.with_drift:
+            means[:n] += dt_s * means[n]
+        if not self.with_map:
+            return
+        phi = self._map_process(dt_s)[0]
+        if self.map_order == 1:
+            means[maps] *= phi[0, 0]
+            return
+        rates = slice(maps.stop, maps.stop + n)
+        level = means[maps].copy()
+        means[maps] = phi[0, 0] * level + phi[0, 1] * means[rates]
+        means[rates] = phi[1, 0] * level + phi[1, 1] * means[rates]
+
     def process_noise(self, dt_s: float, rel_xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """``(S, S)`` process noise over ``dt_s``, the map part's correlation from the UAVs'
         relative positions ``rel_xy`` ``(N, 2)`` (m; a UAV with no finite one is uncorrelated
@@ -264,6 +282,7 @@ def sequential_gains(covariance: NDArray[np.float64], states: NDArray[np.int64],
     ``g_k = P_{k-1} h_k' / s_k``, ``P_k = P_{k-1} - g_k s_k g_k'``. A particle's mean then
     takes ``b += g_k e_k`` with its innovation ``e_k`` of reading k after the earlier ones,
     and its log-weight ``-e_k^2 / (2 s_k)`` (the same for every particle but for ``e_k``).
+    Compiled: it runs at every update.
 
     Parameters
     ----------
@@ -280,18 +299,36 @@ def sequential_gains(covariance: NDArray[np.float64], states: NDArray[np.int64],
         ``(K, S)`` the gains, ``(K,)`` the innovation variances ``s_k``, and ``P_K``.
     """
     p = np.array(covariance, dtype=np.float64)
-    k_count = states.shape[0]
-    gains = np.empty((k_count, p.shape[0]))
-    innovation_var = np.empty(k_count)
-    for k in range(k_count):
-        ph = p[:, states[k]].sum(axis=1)
-        s = float(ph[states[k]].sum()) + float(noise_var[k])
-        gains[k] = ph / s
-        innovation_var[k] = s
-        p -= np.outer(gains[k], ph)
-        # Symmetric to the last bit, so that rounding does not build up over an hour.
-        p = 0.5 * (p + p.T)
+    gains = np.empty((states.shape[0], p.shape[0]))
+    innovation_var = np.empty(states.shape[0])
+    _sequential_gains(p, np.ascontiguousarray(states, dtype=np.int64),
+                      np.ascontiguousarray(noise_var, dtype=np.float64), gains, innovation_var)
     return gains, innovation_var, p
+
+
+@numba.njit(cache=True)
+def _sequential_gains(p, states, noise_var, gains, innovation_var):
+    """:func:`sequential_gains` in place: ``p`` becomes ``P_K``."""
+    size = p.shape[0]
+    ph = np.empty(size)
+    for k in range(states.shape[0]):
+        for a in range(size):
+            total = 0.0
+            for part in range(states.shape[1]):
+                total += p[a, states[k, part]]
+            ph[a] = total
+        s = noise_var[k]
+        for part in range(states.shape[1]):
+            s += ph[states[k, part]]
+        innovation_var[k] = s
+        for a in range(size):
+            gains[k, a] = ph[a] / s
+        for a in range(size):
+            for b in range(a, size):
+                # P -= g s g' = ph ph' / s, kept symmetric to the last bit.
+                value = p[a, b] - gains[k, a] * ph[b]
+                p[a, b] = value
+                p[b, a] = value
 
 
 @dataclass(frozen=True)

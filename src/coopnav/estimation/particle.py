@@ -458,11 +458,9 @@ class MagneticParticleFilter:
             return _NO_STATES[:uavs.size], _NO_GAINS[:uavs.size], self._offset_covariance
         dt = time_s - self._offset_time_s
         self._offset_time_s = time_s
-        phi = model.transition(dt)
-        if model.with_map or model.with_drift:
-            offsets = self._state[self._rows.offsets]
-            offsets[:] = phi @ offsets
-        prior = time_update(self._offset_covariance, phi, model.process_noise(dt, rel_xy))
+        model.advance(self._state[self._rows.offsets], dt)
+        prior = time_update(self._offset_covariance, model.transition(dt),
+                            model.process_noise(dt, rel_xy))
         self._offset_covariance = prior
         states = model.reading_states(uavs)
         noise_var = (self.settings.likelihood_sigma_scale * sigma[uavs]) ** 2
