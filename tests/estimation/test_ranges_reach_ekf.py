@@ -3,15 +3,16 @@ schedule and link losses; only those of a UAV lost, or taken for lost and droppe
 EKF (silent for the timeout), may not.
 
 A packet times out missing UAV x's entry exactly when x is taken for lost: stores forget no
-packet before every UAV has filtered it, so x's entry of a step reaches a store no later than
-any newer entry of x, and a store with no entry of x as new as the timed-out packet has had
-no news of x for the timeout."""
+packet before every UAV has filtered it (those they have left out of their group too), and pass
+on no entry of x newer than a packet they send without x's, so x's entry of a step reaches a
+store no later than any newer entry of x, and a store with no entry of x as new as the
+timed-out packet has had no news of x for the timeout (:class:`coopnav.comms.CommsNetwork`)."""
 
 from __future__ import annotations
 
 import hypothesis.strategies as st
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 
 from coopnav.config import resolve_config
 from coopnav.metrics import range_counts, summarize
@@ -52,8 +53,19 @@ def scenarios(draw: st.DrawFn) -> tuple[list[str], int | None]:
     return overrides, lost
 
 
+#: UAVs 2 and 3 leave the others out for silence while UAV 0 still counts them: their stores
+#: once forgot a packet as soon as 2 and 3 had filtered it, before 0 had their entries of it,
+#: and their newer entries then reached 0, so the packet timed out there without their range.
+FORGOTTEN_FOR_A_UAV_LEFT_OUT = (
+    ["scenario.n_uavs=6", f"scenario.duration_s={DURATION_S}", "filter.particles=20",
+     "trajectory.start_margin_m=2000", "filter.mode=tracked", "comms.schedule=knodel",
+     "comms.loss_probability=0.4", "comms.silence_timeout_s=2.0",
+     "faults.uav_loss=[{uav=4, time_s=0.0}]"], 4)
+
+
 @settings(max_examples=25, deadline=None)
 @given(scenario=scenarios(), seed=st.integers(0, 2**16))
+@example(scenario=FORGOTTEN_FOR_A_UAV_LEFT_OUT, seed=3414)
 def test_every_range_reaches_the_tracked_ekf_exactly_once(small_map, scenario, seed):
     overrides, lost = scenario
     record = run_trial(resolve_config(overrides=overrides), seed, small_map)

@@ -12,32 +12,73 @@ import numpy as np
 
 @numba.njit(cache=True)
 def exchange_pairs(held, steps, known, first, second, header, packet_header, entry):
-    """Each linked pair exchanges its stores (the links are disjoint): a UAV sends every live
-    packet it holds entries of but those its partner has filtered, as far as it knows
-    (``known``); the partner adds what it is sent. Returns per link the encoded bytes sent
-    both ways: per message a header, per packet sent a header and ``entry`` bytes an entry."""
+    """Each linked pair exchanges its stores (the links are disjoint): a UAV sends its partner
+    what :func:`sendable` gives, knowing it has filtered every packet through ``known`` (both
+    ways in one pass over the packets, oldest first); the partner adds what it is sent.
+    Returns per link the encoded bytes sent both ways: per message a header, per packet sent
+    a header and ``entry`` bytes an entry."""
     window, _, words = held.shape
     sizes = np.full(first.size, 2 * header, dtype=np.int64)
+    newest = steps.max()
+    lacking = np.zeros((2, words), dtype=np.uint64)
+    sent = np.zeros((2, words), dtype=np.uint64)
     for link in range(first.size):
-        a = first[link]
-        b = second[link]
-        for slot in range(window):
-            step = steps[slot]
-            if step < 0:
+        pair = (first[link], second[link])
+        after = (known[pair[0], pair[1]], known[pair[1], pair[0]])
+        lacking[:] = 0
+        for step in range(max(min(after) + 1, newest - window + 1), newest + 1):
+            slot = step % window
+            if steps[slot] != step:
                 continue
-            to_b = step > known[a, b]
-            to_a = step > known[b, a]
-            for sender, sent in ((a, to_b), (b, to_a)):
-                if sent:
-                    count = _count(held, slot, sender)
+            for side in range(2):
+                sent[side] = 0
+                if step > after[side]:
+                    _send(held[slot, pair[side]], lacking[side], sent[side])
+                    count = _count(sent[side])
                     if count:
                         sizes[link] += packet_header + entry * count
             for w in range(words):
-                from_a = held[slot, a, w] if to_b else np.uint64(0)
-                from_b = held[slot, b, w] if to_a else np.uint64(0)
-                held[slot, a, w] |= from_b
-                held[slot, b, w] |= from_a
+                held[slot, pair[0], w] |= sent[1, w]
+                held[slot, pair[1], w] |= sent[0, w]
     return sizes
+
+
+@numba.njit(cache=True)
+def sendable(held, steps, sender, after):
+    """``(window, words)``: the entries UAV ``sender`` sends a partner that has filtered every
+    packet through step ``after``, as far as it knows: those of its packets after ``after``,
+    less the entries of a UAV x newer than such a packet it holds without x's entry.
+
+    So every store gets x's entries in step order. A store that has left x out of its group
+    filters its packets without x's entries, and a partner that knows it has filtered them
+    sends it nothing of them; the newer entries of x it gets later would otherwise bring news
+    of x to UAVs that still count x but lack its older entry, and that packet would time out
+    without x's entry while they count x. Live steps lie within the last ``window`` (a slot
+    is reused only once no store holds its packet)."""
+    window, _, words = held.shape
+    out = np.zeros((window, words), dtype=np.uint64)
+    lacking = np.zeros(words, dtype=np.uint64)
+    newest = steps.max()
+    for step in range(max(after + 1, newest - window + 1), newest + 1):
+        slot = step % window
+        if steps[slot] == step:
+            _send(held[slot, sender], lacking, out[slot])
+    return out
+
+
+@numba.njit(cache=True)
+def _send(holds, lacking, out):
+    """One packet of :func:`sendable`, the packets taken oldest first: ``out`` is what the
+    sender holds of it (``holds``) less the entries of the UAVs in ``lacking``, the UAVs
+    missing from an older packet it sent; if it holds any of this packet, the UAVs missing
+    from it join ``lacking``."""
+    any_held = False
+    for w in range(holds.size):
+        out[w] = holds[w] & ~lacking[w]
+        any_held |= holds[w] != 0
+    if any_held:
+        for w in range(holds.size):
+            lacking[w] |= ~holds[w]
 
 
 @numba.njit(cache=True)
@@ -51,18 +92,17 @@ def message_sizes(held, steps, header, packet_header, entry):
         if steps[slot] < 0:
             continue
         for uav in range(n):
-            count = _count(held, slot, uav)
+            count = _count(held[slot, uav])
             if count:
                 out[uav] += packet_header + entry * count
     return out
 
 
 @numba.njit(cache=True)
-def _count(held, slot, uav):
-    """How many entries of ``slot`` UAV ``uav`` holds."""
+def _count(words):
+    """How many entries the bitmask ``words`` marks."""
     count = 0
-    for w in range(held.shape[2]):
-        word = held[slot, uav, w]
+    for word in words:
         while word:
             word &= word - np.uint64(1)
             count += 1
@@ -78,9 +118,10 @@ def settle(held, steps, stamp, expected, now, timeout, newest_complete, ready_th
     2. ``newest_complete[i]``: its newest packet holding every UAV it counts (``expected``);
     3. ``ready_through[i]``: the newest step through which every packet is complete there, or
        timed out (``timeout`` steps old; -1: never), so its filters may take them in order;
-    4. it forgets each packet that every UAV it counts has filtered, as far as it knows, and
-       each packet older than the timeout; never its newest complete one (the stand-in for
-       entries never received, and what it sends to bring others up).
+    4. it forgets each packet that every UAV has filtered, as far as it knows (those it has
+       left out too: they may still count it and need its entries), and each packet older
+       than the timeout; never its newest complete one (the stand-in for entries never
+       received, and what it sends to bring others up).
     """
     window, n, words = held.shape
     for slot in range(window):
@@ -105,8 +146,7 @@ def settle(held, steps, stamp, expected, now, timeout, newest_complete, ready_th
             ready_through[uav] = step
         floor = now
         for other in range(n):
-            if (expected[uav, other // 64] >> np.uint64(other % 64)) & np.uint64(1):
-                floor = min(floor, known[uav, other])
+            floor = min(floor, known[uav, other])
         for slot in range(window):
             step = steps[slot]
             if step < 0 or step == newest_complete[uav]:

@@ -5,22 +5,27 @@ D_k of entries d_k^(j). At step k (see :mod:`coopnav.comms._propagation` for the
 
 1. every UAV puts its own entry d_k^(i) into its store;
 2. the partners of ``matching(k)`` whose link is up send each other everything they hold
-   but the packets the partner has filtered, as far as the sender knows (so both end with
-   the union of what either may still need); for ``full_exchange`` every UAV sends all it
-   holds to all at once;
+   but the packets the partner has filtered, as far as the sender knows, and no entry of a
+   UAV newer than a packet sent without that UAV's entry (so both end with the union of what
+   either may still need, and every store gets each UAV's entries in step order); for
+   ``full_exchange`` every UAV sends all it holds to all at once;
 3. a packet holding the entries of all the UAVs a UAV counts in the group is complete. A
    UAV's filters take the packets in step order, each once it is complete or timed out (as
    old as the silence timeout): ``ready_through`` is the newest step through which they may.
-   A UAV forgets (and no longer sends) a packet once every UAV it counts has filtered it, as
-   far as it knows (each entry carries its UAV's lag), or once it is older than the timeout;
-   it keeps its newest complete packet. The paper drops every packet older than the newest
-   complete one instead, which loses, at odd N, the ranges of packets that complete late
-   (docs/method.md section 2): here no packet is forgotten before it reached every UAV.
+   A UAV forgets (and no longer sends) a packet once every UAV of the group has filtered it,
+   as far as it knows (each entry carries its UAV's lag), those it has left out of its group
+   too (they may still count it), or once it is older than the timeout; it keeps its newest
+   complete packet. The paper drops every packet older than the newest complete one instead,
+   which loses, at odd N, the ranges of packets that complete late (docs/method.md section
+   2): here no packet is forgotten before it reached every UAV.
 
 A UAV counts every UAV in the group until it has heard nothing of it for longer than the
-silence timeout: no entry of it of a recent step, nor a recent complete packet. It then leaves
-it out for good, so its packets complete without it (no oracle: a lost UAV and one cut off for
-that long look the same). A lost UAV (``losses``) puts no entry in and has no links.
+silence timeout: no entry of it of a step at most that old, nor a complete packet of one. It
+then leaves it out for good, so its packets complete without it (no oracle: a lost UAV and one
+cut off for that long look the same). A lost UAV (``losses``) puts no entry in and has no
+links. Since a store gets a UAV x's entries in step order and keeps them until every UAV has
+filtered them, one that lacks x's entry of a packet as old as the timeout has no news of x
+since: a packet times out missing x's entry exactly when x is left out, in the same step.
 
 The stores of all UAVs live in one array of bitmasks ``(window, n, words)``: bit j of UAV
 i's row in the slot of step k says that UAV i holds d_k^(j). A step is then a handful of
@@ -330,14 +335,19 @@ class CommsNetwork:
     def message(self, uav: int, to: int | None = None) -> bytes:
         """The encoded message UAV ``uav`` would send now: its live packets, oldest first
         (the newest complete one included, as in Yang et al., 2020, sec. IV); to UAV ``to``,
-        less the packets ``to`` has filtered as far as ``uav`` knows."""
-        after = -1 if to is None else int(self._known[uav, to])
-        return encode_message(uav, self._packets_of(uav, after))
+        what :func:`coopnav.comms._bits.sendable` gives: less the packets ``to`` has filtered
+        as far as ``uav`` knows, and no entry of a UAV newer than a packet sent without it."""
+        if to is None:
+            return encode_message(uav, self._packets_of(uav, self._held[:, uav]))
+        words = _bits.sendable(self._held, self._steps, uav, self._known[uav, to])
+        return encode_message(uav, self._packets_of(uav, words))
 
-    def _packets_of(self, uav: int, after: int = -1) -> list[Packet]:
+    def _packets_of(self, uav: int, words: NDArray[np.uint64]) -> list[Packet]:
+        """The packets ``(step, entries)`` of UAV ``uav``'s store that the bitmasks ``words``
+        ``(window, words)`` mark, oldest first."""
         order = np.argsort(self._steps)
-        return [(int(self._steps[slot]), self._masked(slot, uav, self._held[slot, uav]))
-                for slot in order if self._steps[slot] > after and self._held[slot, uav].any()]
+        return [(int(self._steps[slot]), self._masked(slot, uav, words[slot]))
+                for slot in order if self._steps[slot] >= 0 and words[slot].any()]
 
     def _masked(self, slot: int, uav: int, words: NDArray[np.uint64]) -> NDArray[np.void]:
         """The entries of ``slot`` that the bitmask ``words`` marks, as UAV ``uav``'s store
@@ -371,9 +381,9 @@ class CommsNetwork:
     def _detect_silence(self) -> None:
         """Leave out of each UAV's group the UAVs it has no news of from the last
         ``silence_timeout_steps`` steps (an entry of such a step, or a complete packet of one,
-        which holds every UAV counted)."""
+        which holds every UAV counted): from the step at which the first packet times out."""
         horizon = self.step_index - (self._timeout or 0)
-        if self._timeout is None or horizon <= 0:
+        if self._timeout is None or horizon < 0:
             return
         silent = _bits.silent(self._held, self._steps, self._expected, self.newest_complete,
                               horizon, self._own_word, self._own_bit)
