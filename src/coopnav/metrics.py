@@ -185,7 +185,7 @@ def final_offsets(record: TrialRecord) -> dict[str, Any]:
 
     ``offset_final_nt``, ``offset_final_sigma_nt`` and ``true_offset_final_nt`` are lists per
     UAV (``None`` for a non-finite value); ``offset_final_error_nt`` is the largest
-    |estimate - truth| over the UAVs still in the group then, and
+    ``|estimate - truth|`` over the UAVs still in the group then, and
     ``offset_final_error_tracked_nt`` that of the tracked UAV, nT.
     """
     series = offset_series(record)
