@@ -90,3 +90,17 @@ def test_offsets_with_student_t_exit_2_from_the_command_line(tmp_path):
                  "filter.likelihood=student-t", "--out", out)
     assert_user_error(result, "filter.offsets", "gaussian")
     assert not out.exists()
+
+
+def test_the_model_takes_the_maps_stated_error_times_the_fraction():
+    from coopnav.estimation.offsets import OffsetModel
+
+    config = resolve_config(overrides=["filter.offsets=estimated", "map.error_std_nt=20",
+                                       "map.error_correlation_m=1500",
+                                       "filter.offset_map_fraction=0.25"])
+    model = OffsetModel.from_config(config)
+    assert model.map_sigma_nt == 5.0 and model.map_correlation_m == 1500.0
+    assert model.tau_s == 1500.0 / config.trajectory.speed_mean_mps
+    assert model.n_states == 2 * config.scenario.n_uavs + 1
+    plain = OffsetModel.from_config(resolve_config(overrides=["filter.offsets=estimated"]))
+    assert not plain.with_map and plain.with_drift

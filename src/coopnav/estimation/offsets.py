@@ -109,13 +109,14 @@ class OffsetModel:
 
     @classmethod
     def from_config(cls, config: Config) -> OffsetModel:
-        """The model of a scenario's ``filter.offset_*`` settings and ``map.error_*``."""
+        """The model of a scenario's ``filter.offset_*`` settings and ``map.error_*``: the map
+        part's std is ``filter.offset_map_fraction`` times the map's stated error."""
         f = config.filter
         return cls(n_uavs=config.scenario.n_uavs, sigma_nt=f.offset_sigma_nt,
                    common_sigma_nt=f.offset_common_sigma_nt, walk_nt=f.offset_walk_nt,
                    common_walk_nt=f.offset_common_walk_nt,
                    drift_sigma_ntps=f.offset_drift_ntps,
-                   map_sigma_nt=config.map.error_std_nt,
+                   map_sigma_nt=f.offset_map_fraction * config.map.error_std_nt,
                    map_correlation_m=config.map.error_correlation_m,
                    map_order={"fogm": 1, "gm2": 2}[f.offset_map_model],
                    speed_mps=config.trajectory.speed_mean_mps)
