@@ -304,9 +304,8 @@ class FilterConfig(Section):
         0.01, ge=0, le=1e3, description="with offsets = estimated: prior std of the group's "
         "common drift rate, nT/s; 0: no drift state")
     offset_map_fraction: float = Field(
-        0.5, gt=0, le=10, description="with offsets = estimated: the map part's std as a "
-        "fraction of map.error_std_nt (a Gauss-Markov process at the smooth field's full std "
-        "claims error at short scales the field lacks; docs/tuning.md)")
+        1.0, gt=0, le=10, description="with offsets = estimated: the map part's std as a "
+        "fraction of map.error_std_nt (docs/tuning.md)")
     offset_map_model: Literal["fogm", "gm2"] = Field(
         "fogm", description="with offsets = estimated and map.error_std_nt > 0: the map "
         "error's process along a track, first-order (fogm) or second-order (gm2) Gauss-Markov "
