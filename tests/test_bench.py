@@ -205,8 +205,9 @@ def test_quick_offsets_step_is_over_the_same_step_without(quick_run):
     settings = data["offsets_settings"]
     assert settings["uavs"] == 8 and settings["steps"] == TINY.offsets_steps
     assert settings["particles"] == TINY.filter_particles
-    # No offsets, the magnetometer states (one per UAV), those and the map's error states.
-    assert settings["states"] == [0, 8, 16]
+    # No offsets; the magnetometer states (one per UAV) and the common drift; those and the
+    # map's error states (one per UAV).
+    assert settings["states"] == [0, 9, 17]
     plain = data["filter_n8_step_ms"]
     assert data["filter_offsets_step_ratio"] == pytest.approx(
         data["filter_offsets_step_ms"] / plain, rel=1e-12)
