@@ -7,6 +7,9 @@ propagate with the UAV's own odometry plus process noise (eq. 13), weigh by the 
 magnetic readings against the map (eq. 18, or another likelihood of
 :mod:`coopnav.estimation.likelihoods`), resample with a swappable scheme
 (:mod:`coopnav.estimation.resampling`) when the effective sample size drops below a threshold.
+With a model of the readings' magnetic offsets (:mod:`coopnav.estimation.offsets`, docs/method.md
+section 9) each particle also carries the offsets' means, Rao-Blackwellized: one covariance and
+one Kalman gain for all, applied in the weights' loop.
 The loops run in a backend (:mod:`coopnav.estimation.backends`): compiled, or NumPy for trying
 a model out; every random number is drawn here from the filter's NumPy Generator, so one seed
 gives one result.
