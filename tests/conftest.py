@@ -26,6 +26,26 @@ def two_workers():
         yield backend
 
 
+@pytest.fixture(scope="module")
+def one_numba_thread():
+    """One numba thread for a module of short trials: on a busy 2-core machine numba's thread
+    pool costs more than it gives (use with ``pytest.mark.usefixtures``)."""
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def nav_map():
+    """45 km x 14 km at 250 m: room for short flights of up to 8 lanes."""
+    from coopnav.maps import synthetic_map
+
+    return synthetic_map(seed=3, width_km=45, height_km=14, spacing_m=250, cache=False)
+
+
 @pytest.fixture(scope="session")
 def kansas_dir(shared_maps: Path) -> Path:
     """The MagNav.jl Kansas 305 m grid folder (CSV files and map.h5)."""

@@ -3,14 +3,12 @@ as configured, and a cooperative run through it completes with finite estimates.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 
 from cli_helpers import assert_user_error, run
 from coopnav.config import Config, resolve_config
 from coopnav.errors import CoopnavError
-from coopnav.maps import synthetic_map
 from coopnav.metrics import summarize
 from coopnav.seeding import stream
 from coopnav.simulation import TrialRecord, run_trial
@@ -26,18 +24,7 @@ def private_cache(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("COOPNAV_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_numba_thread():
-    before = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(before)
-
-
-@pytest.fixture(scope="module")
-def nav_map():
-    """45 km x 14 km: room for short flights of up to 8 lanes."""
-    return synthetic_map(seed=3, width_km=45, height_km=14, spacing_m=250, cache=False)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def dead_reckoning(*overrides: str, duration_s: float = 60.0) -> Config:

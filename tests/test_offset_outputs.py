@@ -9,13 +9,11 @@ import json
 from pathlib import Path
 
 import matplotlib.pyplot as plt
-import numba
 import numpy as np
 import pytest
 import xarray as xr
 
 from coopnav.config import resolve_config
-from coopnav.maps import synthetic_map
 from coopnav.metrics import final_offsets, summarize
 from coopnav.montecarlo import _trial, trial_seeds
 from coopnav.montecarlo._trial import TrialTask, batch_config, config_sha256, run_trial_row
@@ -31,19 +29,7 @@ SUMMARY_LISTS = ("offset_final_nt", "offset_final_sigma_nt", "true_offset_final_
 SUMMARY_SCALARS = ("offset_final_error_nt", "offset_final_error_tracked_nt")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_numba_thread():
-    """Short trials on a busy 2-core machine: numba's thread pool costs more than it gives."""
-    before = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(before)
-
-
-@pytest.fixture(scope="module")
-def nav_map():
-    """45 km x 14 km, as the simulation tests fly."""
-    return synthetic_map(seed=3, width_km=45, height_km=14, spacing_m=250, cache=False)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def config_of(*overrides: str):

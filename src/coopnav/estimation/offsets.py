@@ -45,6 +45,7 @@ applies the gains is :func:`coopnav.estimation.kernels.log_likelihood`.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -224,6 +225,7 @@ class OffsetModel:
                                           self.map_correlation(rel_xy))
         return out
 
+    @functools.lru_cache(maxsize=8)  # noqa: B019 (a frozen model: its steps repeat one dt)
     def _map_process(self, dt_s: float
                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """One UAV's map part over ``dt_s``: transition, process noise and stationary
@@ -232,7 +234,8 @@ class OffsetModel:
         ``A = [[0, 1], [-b^2, -2 b]]``, ``b = 1 / tau`` and ``w`` white of density
         ``4 b^3 s^2`` (stationary ``diag(s^2, b^2 s^2)``), discretized exactly by Van Loan's
         method (Van Loan, 1978, "Computing integrals involving the matrix exponential", IEEE
-        TAC 23(3))."""
+        TAC 23(3)). Cached: a filter's updates share one ``dt`` and read the block three
+        times each (transition, noise, the means' advance); the arrays are read, not written."""
         var = self.map_sigma_nt**2
         if self.map_order == 1:
             phi = math.exp(-dt_s / self.tau_s)
