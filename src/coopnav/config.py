@@ -444,6 +444,8 @@ class OutputConfig(Section):
         6, ge=0, le=1000, description="particle clouds of the tracked UAV kept for plots"
     )
     animate: bool = Field(False, description="write flight.gif (needs particle_snapshots)")
+    bound: bool = Field(True, description="compute every trial's accuracy bound, the group's "
+                        "posterior Cramer-Rao bound (docs/method.md section 10)")
 
 
 class Config(Section):

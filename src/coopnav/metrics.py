@@ -220,10 +220,11 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
     lag = record.lag_steps[record.lag_steps >= 0]
     rotation, residual = shape_error_series(record)
     ranges_used, ranges_lost = range_counts(record)
+    mean_error = float(errors[:, tracked].mean())
     return {
         "estimator": record.config.estimator,
         "n_uavs": record.config.scenario.n_uavs,
-        "mean_position_error_m": float(errors[:, tracked].mean()),
+        "mean_position_error_m": mean_error,
         "mean_position_error_all_m": float(errors[present].mean()),
         "mean_position_error_filter_time_m": filter_time,
         "error_reported_at": "time k: filter output at k - s plus dead reckoning to k (what "
@@ -246,8 +247,27 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         "ranges_used": ranges_used,
         "ranges_lost": ranges_lost,
         **final_offsets(record),
+        **bound_metrics(record, mean_error, present),
         "config": record.config.model_dump(mode="json"),
     }
+
+
+def bound_metrics(record: TrialRecord, mean_error_m: float, present: NDArray[np.bool_]
+                  ) -> dict[str, float | None]:
+    """The accuracy bound's entries of ``summary.json`` (all ``None`` without
+    ``output.bound``): ``crlb_drms_m``, the tracked UAV's bound averaged over time as
+    ``mean_position_error_m`` averages its error, ``crlb_drms_all_m`` over the UAVs still in
+    the group (``present`` ``(K+1, N)``), ``efficiency`` = mean error / bound (an efficient
+    filter with circular Gaussian errors gives about sqrt(pi) / 2 = 0.89: the mean of a
+    Rayleigh error is that fraction of its RMS), and ``crlb_wall_time_s``."""
+    if record.crlb_sigma_m is None:
+        return dict.fromkeys(("crlb_drms_m", "crlb_drms_all_m", "efficiency",
+                              "crlb_wall_time_s"))
+    bound = float(record.crlb_sigma_m[:, record.config.scenario.tracked_uav].mean())
+    return {"crlb_drms_m": bound,
+            "crlb_drms_all_m": float(record.crlb_sigma_m[present].mean()),
+            "efficiency": mean_error_m / bound if bound > 0 else None,
+            "crlb_wall_time_s": record.crlb_wall_time_s}
 
 
 def _rms_deg(angles_rad: NDArray[np.float64]) -> float | None:

@@ -99,8 +99,11 @@ def plot_tracks(
 
 def plot_errors(time_s: NDArray[np.float64], errors_m: dict[str, NDArray[np.float64]],
                 title: str) -> Figure:
-    """Position error (m) against time (min), one line per labelled series."""
-    return _plot_against_time(time_s, errors_m, "position error (m)", title)
+    """Position error (m) against time (min), one line per labelled series, on a log scale:
+    the filters' metres, the bound's and dead reckoning's kilometres on one figure."""
+    fig = _plot_against_time(time_s, errors_m, "position error (m)", title)
+    fig.axes[0].set_yscale("log")
+    return fig
 
 
 def _plot_against_time(time_s: NDArray[np.float64], series: dict[str, NDArray[np.float64]],

@@ -56,6 +56,10 @@ def timeseries_dataset(record: TrialRecord) -> xr.Dataset:
     for name, poses in (("position_error_m", record.estimate),
                         ("dr_position_error_m", record.dead_reckoning)):
         data[name] = (("time", "uav"), position_errors_m(poses, record.truth).astype(np.float32))
+    if record.crlb_sigma_m is not None:
+        data["crlb_drms_m"] = (("time", "uav"), record.crlb_sigma_m.astype(np.float32),
+                               {"units": "m", "long_name": "accuracy bound of each UAV's "
+                                "position: DRMS of the group's posterior Cramer-Rao bound"})
     data["partner"] = (("radio_time", "uav"), record.partner)
     data["range_m"] = (("radio_time", "uav"), record.range_m)
     data["magnetic_nt"] = (("radio_time", "uav"), record.magnetic_nt)
@@ -116,6 +120,9 @@ def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: Magn
         }
         if record.config.estimator == "dead-reckoning":
             errors.popitem()
+        if record.crlb_sigma_m is not None:
+            errors[f"UAV {tracked} accuracy bound (PCRB, DRMS)"] = \
+                record.crlb_sigma_m[::stride, tracked]
         figure = plots.plot_errors(record.time_s[::stride], errors, f"position error; {label}")
         written.append(plots.save_figure(figure, out_dir / "error.png"))
         if record.config.scenario.n_uavs > 1:

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
+from coopnav.bounds import trial_bound
 from coopnav.comms import CommsNetwork, Schedule, make_entries, make_schedule
 from coopnav.config import Config
 from coopnav.errors import CoopnavError
@@ -61,7 +62,10 @@ class TrialRecord:
     at the end, ``ranges_by_pair`` ``(N, N)``: the ranges of each pair i < j its EKF used
     (``None`` without an EKF). ``lost_at_s``
     ``(N,)``: when each UAV was lost (``faults.uav_loss``), inf if never; from then on it
-    stands still and sends nothing, and the metrics leave it out.
+    stands still and sends nothing, and the metrics leave it out. With ``output.bound``,
+    ``crlb_sigma_m`` ``(K+1, N)``: each UAV's accuracy bound (DRMS of the group's posterior
+    Cramer-Rao bound, m; :mod:`coopnav.bounds`) at every step, and the seconds it took,
+    computed after the flight (``wall_time_s`` is the flight's alone).
     """
 
     config: Config
@@ -95,6 +99,8 @@ class TrialRecord:
     map_offset_nt: NDArray[np.float64] | None = None
     map_offset_sigma_nt: NDArray[np.float64] | None = None
     true_offset_nt: NDArray[np.float64] | None = None
+    crlb_sigma_m: NDArray[np.float64] | None = None
+    crlb_wall_time_s: float = 0.0
     wall_time_s: float = 0.0
     events: list[tuple[int, float, str]] = field(default_factory=list)
     snapshots: list[Snapshot] = field(default_factory=list)
@@ -255,6 +261,9 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
     record.events = estimator.events()
     record.ranges_by_pair = estimator.ranges_by_pair()
     record.wall_time_s = time.perf_counter() - started
+    if config.output.bound:
+        bound = trial_bound(record, world)
+        record.crlb_sigma_m, record.crlb_wall_time_s = bound.position_sigma_m, bound.wall_time_s
     return record
 
 

@@ -1,0 +1,26 @@
+"""The group's accuracy limit: the posterior Cramer-Rao bound of a flight, centralized
+(docs/method.md section 10)."""
+
+from coopnav.bounds._pcrb import (
+    UAV_STATES,
+    Bound,
+    Flight,
+    Noise,
+    bound_offsets,
+    group_bound,
+    odometry_step,
+    state_names,
+    trial_bound,
+)
+
+__all__ = [
+    "UAV_STATES",
+    "Bound",
+    "Flight",
+    "Noise",
+    "bound_offsets",
+    "group_bound",
+    "odometry_step",
+    "state_names",
+    "trial_bound",
+]
