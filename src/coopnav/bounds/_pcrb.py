@@ -48,6 +48,7 @@ from coopnav.estimation.offsets import OffsetModel
 if TYPE_CHECKING:
     from coopnav.config import Config
     from coopnav.maps import MagneticMap
+    from coopnav.maps._map import Method
     from coopnav.simulation import TrialRecord
     from coopnav.world import World
 
@@ -156,7 +157,7 @@ def state_names(n_uavs: int, offsets: OffsetModel | None = None) -> tuple[str, .
 
 
 def group_bound(flight: Flight, noise: Noise, navigation_map: MagneticMap,
-                offsets: OffsetModel | None = None, method: str = "bilinear") -> Bound:
+                offsets: OffsetModel | None = None, method: Method = "bilinear") -> Bound:
     """The PCRB of ``flight`` (see the module): readings modelled as the navigation map plus
     the ``offsets`` model's states (none: plain white noise) over ``navigation_map``,
     interpolated by ``method`` as the filters do.
@@ -169,7 +170,7 @@ def group_bound(flight: Flight, noise: Noise, navigation_map: MagneticMap,
 
 
 def _recursion(flight: Flight, noise: Noise, navigation_map: MagneticMap,
-               offsets: OffsetModel | None, method: str) -> Bound:
+               offsets: OffsetModel | None, method: Method) -> Bound:
     started = time.perf_counter()
     n, dt = flight.n_uavs, flight.dt_s
     p = UAV_STATES * n
@@ -275,7 +276,7 @@ def _propagate_offsets(cov: NDArray[np.float64], offsets: OffsetModel, dt_s: flo
     cov[p:, p:] += offsets.process_noise(dt_s, positions_m)
 
 
-def _map_gradients(flight: Flight, navigation_map: MagneticMap, method: str
+def _map_gradients(flight: Flight, navigation_map: MagneticMap, method: Method
                    ) -> NDArray[np.float64]:
     """``(R, N, 2)`` the navigation map's gradient (nT/m) at every UAV's true position at
     every radio step; NaN off the map."""
