@@ -127,6 +127,74 @@ def run(
     typer.echo(f"outputs in {out}/: {', '.join(p.name for p in written)}")
 
 
+@app.command("bound")
+@user_errors
+def bound(
+    config_file: Annotated[Path | None, typer.Option(
+        "--config", help="Scenario file (.toml, .yaml).")] = None,
+    preset: Annotated[str | None, typer.Option(
+        help="Named baseline: paper, demo (the default without --config).")] = None,
+    overrides: Annotated[list[str] | None, typer.Option(
+        "--set", help="KEY=VALUE override (TOML value), repeatable.")] = None,
+    seed: Annotated[int, typer.Option(
+        help="Root seed; trial i flies child i of it, as in coopnav mc.")] = 0,
+    trials: Annotated[int, typer.Option(
+        "--trials", help="Flights to average the bound over (mean and std).")] = 1,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """The accuracy bound of a scenario without its filters: the group's posterior
+    Cramer-Rao bound (docs/method.md section 10), for quick what-if studies (how much a
+    schedule, a map, a group size buys) at a fraction of a trial's cost.
+
+    Only the truth and the measurements are flown, with estimator = dead-reckoning: no
+    particle filter runs. The controller then steers on dead reckoning, not on the filters'
+    estimates, so the flight drifts off its lanes as dead reckoning does and the bound is that
+    of a nearby flight, not of the filtered trial's own. The bound is that of the scenario as
+    given (its sensors, schedule, map and offsets). Prints the tracked UAV's bound averaged
+    over time (crlb_drms_m), over the UAVs still flying (crlb_drms_all_m), at the end
+    (crlb_final_m), its dead reckoning's mean error for context, and the seconds taken.
+
+    Trial i flies child i of --seed, the seed coopnav mc --seed gives its trial i (not the
+    seed coopnav run --seed flies); with --trials K > 1 each value is the mean over the K
+    flights and KEY_std their std (ddof 1). With neither --config nor --preset: the demo
+    (4 UAVs, 5 minutes) on the synthetic map.
+    """
+    import numpy as np
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from coopnav.bounds import FLIGHT_BOUND_KEYS, flight_bound
+    from coopnav.config import resolve_config
+    from coopnav.montecarlo._engine import MAX_SEED, MAX_TRIALS, trial_seeds
+    from coopnav.world import load_navigation_map
+
+    if not 1 <= trials <= MAX_TRIALS:
+        raise CoopnavError(f"--trials {trials}: must be between 1 and {MAX_TRIALS:,}")
+    if not 0 <= seed <= MAX_SEED:
+        raise CoopnavError(f"--seed {seed}: must be between 0 and {MAX_SEED}")
+    if preset is None and config_file is None:
+        preset = "demo"
+    config = resolve_config(config_file, preset, overrides)
+    navigation_map = load_navigation_map(config.map)
+    summaries = []
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("flying", total=None)
+        for i, child in enumerate(trial_seeds(seed, trials)):
+            bar.update(task, description=f"flying {i + 1}/{trials}")
+            flown = flight_bound(config, child, navigation_map,
+                                 progress=lambda k, n: bar.update(task, completed=k, total=n))
+            summaries.append(flown.summary())
+    shown: dict[str, Any] = {"trials": trials, "seed": seed,
+                             "n_uavs": summaries[0]["n_uavs"],
+                             "duration_s": summaries[0]["duration_s"]}
+    for key in FLIGHT_BOUND_KEYS:
+        values = np.array([s[key] for s in summaries], dtype=np.float64)
+        shown[key] = float(values.mean())
+        if trials > 1:
+            shown[f"{key}_std"] = float(values.std(ddof=1))
+    (_print_json if as_json else _print_table)(shown)
+
+
 RootSeedOpt = Annotated[int, typer.Option("--seed", help="Root seed; trial i flies child i of it.")]
 WorkersOpt = Annotated[int | None, typer.Option(
     "--workers", help="Local worker processes (default: one per core).")]

@@ -1,6 +1,7 @@
 """The group's accuracy limit: the posterior Cramer-Rao bound of a flight, centralized
 (docs/method.md section 10)."""
 
+from coopnav.bounds._flight_only import FLIGHT_BOUND_KEYS, FlightBound, flight_bound
 from coopnav.bounds._pcrb import (
     UAV_STATES,
     Bound,
@@ -14,11 +15,14 @@ from coopnav.bounds._pcrb import (
 )
 
 __all__ = [
+    "FLIGHT_BOUND_KEYS",
     "UAV_STATES",
     "Bound",
     "Flight",
+    "FlightBound",
     "Noise",
     "bound_offsets",
+    "flight_bound",
     "group_bound",
     "odometry_step",
     "state_names",
