@@ -2,8 +2,10 @@
 
 import csv
 import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
@@ -12,7 +14,7 @@ from coopnav.config import Config, resolve_config
 from coopnav.experiments import STUDIES, run_study
 from coopnav.experiments import faults as fa
 from coopnav.experiments._spec import BASE_PRESET, case_overrides
-from coopnav.montecarlo import Backend
+from coopnav.montecarlo import Backend, summarize_table
 
 DURATION_S = 20.0
 PARTICLES = 50
@@ -133,6 +135,9 @@ def test_faults_study_tables_the_cases_against_the_baseline(tmp_path: Path) -> N
         flown = result.summaries[fa.flown_baseline(label)]["metrics"]
         assert float(row["ratio_to_flown_baseline"]) == pytest.approx(
             mean / flown["mean_position_error_m"]["mean"], rel=1e-12)
+        metrics = result.summaries[label]["metrics"]
+        assert float(row["bound_m"]) == metrics["crlb_drms_m"]["mean"] > 0
+        assert float(row["efficiency"]) == metrics["efficiency"]["mean"] > 0
     assert fa.flown_baseline("realistic-offsets-cal") == fa.BASELINE_CAL
     offset = result.summaries["realistic-offsets-cal"]["metrics"].get("offset_final_error_nt")
     if offset is not None:
@@ -181,9 +186,9 @@ def test_the_table_divides_each_case_by_the_baseline_flown_the_same_way(tmp_path
         rows = {row["case"]: row for row in csv.DictReader(handle)}
     assert list(rows) == list(cases)
     assert list(rows["baseline"]) == [
-        "case", "fault", "estimator", "trials", "mean_m", "std_m", "ratio_to_baseline",
-        "ratio_to_flown_baseline", "dr_mean_m", "dr_ratio", "rejected_ranges",
-        "offset_error_nt"]
+        "case", "fault", "estimator", "trials", "mean_m", "std_m", "bound_m", "efficiency",
+        "ratio_to_baseline", "ratio_to_flown_baseline", "dr_mean_m", "dr_ratio",
+        "rejected_ranges", "offset_error_nt"]
     flown = {"baseline": 10.0, "baseline-cal": 8.0, "mag-bias": 10.0, "mag-bias-offsets": 10.0,
              "mag-bias-offsets-cal": 8.0, "map-error-offsets-cal": 8.0}
     for label, metrics in cases.items():
@@ -196,6 +201,8 @@ def test_the_table_divides_each_case_by_the_baseline_flown_the_same_way(tmp_path
             mean / metrics["dr_mean_position_error_m"], rel=1e-12)
         offset = metrics.get("offset_final_error_nt")
         assert row["offset_error_nt"] == ("" if offset is None else repr(offset))
+        # These summaries predate the bound.
+        assert row["bound_m"] == row["efficiency"] == ""
     assert rows["baseline-cal"]["fault"] == "none"
     assert rows["baseline-cal"]["estimator"] == "scenario.calibration_s=300"
     assert rows["mag-bias"]["estimator"] == "paper"
@@ -217,3 +224,50 @@ def test_without_its_flown_baseline_a_case_has_no_ratio_to_it(tmp_path: Path) ->
         row = {row["case"]: row for row in csv.DictReader(handle)}["mag-drift-offsets-cal"]
     assert float(row["ratio_to_baseline"]) == pytest.approx(1.2)
     assert row["ratio_to_flown_baseline"] == row["dr_ratio"] == row["offset_error_nt"] == ""
+
+
+def _trials_case(folder: Path, columns: Mapping[str, Sequence[float | None]]) -> None:
+    """A case folder of a trials table with ``columns`` (one entry a trial, none failed) and
+    its summary, as ``coopnav mc`` writes it."""
+    folder.mkdir(parents=True)
+    trials = len(next(iter(columns.values())))
+    table = pa.table({"trial": list(range(trials)), "error": pa.nulls(trials, pa.string()),
+                      **columns})
+    pq.write_table(table, folder / "trials.parquet")
+    (folder / "summary.json").write_text(json.dumps(summarize_table(table)))
+
+
+def test_the_bound_and_efficiency_are_means_over_trials_and_n_a_without_them(
+        tmp_path: Path) -> None:
+    errors = [10.0, 14.0, 21.0]
+    bounds = [8.0, 9.5, 12.25]
+    efficiency = [e / b for e, b in zip(errors, bounds, strict=True)]
+    cases: dict[str, dict[str, Sequence[float | None]]] = {
+        "baseline": {"mean_position_error_m": errors, "crlb_drms_m": bounds,
+                     "efficiency": efficiency},
+        # Flown with the bound off: the bound is None in every trial.
+        "mag-bias": {"mean_position_error_m": [30.0, 31.0], "crlb_drms_m": [None, None],
+                     "efficiency": [None, None]},
+        # Flown before the bound existed: no bound column at all.
+        "map-error": {"mean_position_error_m": [40.0, 45.0]},
+    }
+    for label, columns in cases.items():
+        _trials_case(tmp_path / label, columns)
+    written = fa.report({label: tmp_path / label for label in cases}, tmp_path)
+    assert {path.name for path in written} == {"table.md", "table.csv", "cdf.png", "cdf.svg"}
+    with (tmp_path / "table.csv").open(newline="") as handle:
+        rows = {row["case"]: row for row in csv.DictReader(handle)}
+    names = list(rows["baseline"])
+    assert names[names.index("std_m") + 1:][:2] == ["bound_m", "efficiency"]
+    assert float(rows["baseline"]["bound_m"]) == pytest.approx(np.mean(bounds), rel=1e-12)
+    assert float(rows["baseline"]["efficiency"]) == pytest.approx(np.mean(efficiency),
+                                                                  rel=1e-12)
+    assert float(rows["baseline"]["mean_m"]) == pytest.approx(np.mean(errors), rel=1e-12)
+    for label in ("mag-bias", "map-error"):
+        assert rows[label]["bound_m"] == rows[label]["efficiency"] == ""
+        assert float(rows[label]["mean_m"]) > 0
+    markdown = (tmp_path / "table.md").read_text()
+    assert "| bound_m | efficiency |" in markdown
+    assert "posterior Cramer-Rao bound" in markdown and "the filter's fault" in markdown
+    (mag_bias,) = [line for line in markdown.splitlines() if line.startswith("| mag-bias |")]
+    assert mag_bias.split(" | ")[6:8] == ["n/a", "n/a"]

@@ -1,8 +1,13 @@
 """The paper's studies: registry, tables next to the paper's figures, resuming, CLI errors."""
 
 import csv
+import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
 from cli_helpers import assert_user_error, run
@@ -11,11 +16,12 @@ from coopnav.experiments import STUDIES, Study, run_study
 from coopnav.experiments import distance_error as de
 from coopnav.experiments import group_size as gs
 from coopnav.experiments._spec import size_label
-from coopnav.montecarlo import Backend
+from coopnav.montecarlo import Backend, summarize_table
 
 DURATION_S = 30.0
 PARTICLES = 100
 SIZES = [size_label(n) for n in (1, 3)]
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def test_list_names_every_study_and_all() -> None:
@@ -46,7 +52,8 @@ def test_group_size_table_and_resume(tmp_path: Path) -> None:
                       duration_s=DURATION_S, particles=PARTICLES)
     assert first.ran == 4
     # Both sizes are odd: no even-N CDF.
-    assert {p.name for p in first.written} == {"table.md", "table.csv", "cdf_odd.png",
+    assert {p.name for p in first.written} == {"table.md", "table.csv", "error_bound_vs_n.png",
+                                               "error_bound_vs_n.svg", "cdf_odd.png",
                                                "cdf_odd.svg"}
     rows = _rows(tmp_path / "table.csv")
     assert [int(r["n_uavs"]) for r in rows] == [1, 3]
@@ -56,6 +63,8 @@ def test_group_size_table_and_resume(tmp_path: Path) -> None:
         assert float(row["mean_m"]) == metrics["mean_position_error_m"]["mean"]
         assert float(row["std_m"]) == metrics["mean_position_error_m"]["std"]
         assert float(row["dr_mean_m"]) == metrics["dr_mean_position_error_m"]["mean"]
+        assert float(row["bound_m"]) == metrics["crlb_drms_m"]["mean"] > 0
+        assert float(row["efficiency"]) == metrics["efficiency"]["mean"] > 0
         assert float(row["paper_mean_m"]) == gs.PAPER_MEAN_M[n]
         assert float(row["paper_std_m"]) == gs.PAPER_STD_M[n]
         assert float(row["paper_dr_mean_m"]) == gs.PAPER_DR_MEAN_M
@@ -70,6 +79,49 @@ def test_group_size_table_and_resume(tmp_path: Path) -> None:
                       duration_s=DURATION_S, particles=PARTICLES)
     assert again.ran == 0
     assert again.summaries == first.summaries
+
+
+def _trials_case(folder: Path, columns: Mapping[str, Sequence[float | None]]) -> None:
+    """A case folder of a trials table with ``columns`` (one entry a trial, none failed) and
+    its summary, as ``coopnav mc`` writes it."""
+    folder.mkdir(parents=True)
+    trials = len(next(iter(columns.values())))
+    table = pa.table({"trial": list(range(trials)), "error": pa.nulls(trials, pa.string()),
+                      **columns})
+    pq.write_table(table, folder / "trials.parquet")
+    (folder / "summary.json").write_text(json.dumps(summarize_table(table)))
+
+
+def test_group_size_bound_and_efficiency_are_means_over_trials(tmp_path: Path) -> None:
+    errors = {1: [50.0, 62.0, 71.0], 4: [30.0, 41.0, 35.0]}
+    bounds = {1: [20.0, 24.0, 31.0], 4: [11.0, 12.5, 14.0]}
+    cases = {n: {"mean_position_error_m": errors[n], "crlb_drms_m": bounds[n],
+                 "efficiency": [e / b for e, b in zip(errors[n], bounds[n], strict=True)]}
+             for n in errors}
+    # N = 3 flown before the bound existed: no bound column.
+    cases[3] = {"mean_position_error_m": [55.0, 52.0]}
+    for n, columns in cases.items():
+        _trials_case(tmp_path / size_label(n), columns)
+    folders = {size_label(n): tmp_path / size_label(n) for n in (1, 3, 4)}
+    written = gs.report(folders, tmp_path)
+    assert {p.name for p in written} == {
+        "table.md", "table.csv", "error_bound_vs_n.png", "error_bound_vs_n.svg", "cdf_even.png",
+        "cdf_even.svg", "cdf_odd.png", "cdf_odd.svg"}
+    rows = {int(r["n_uavs"]): r for r in _rows(tmp_path / "table.csv")}
+    assert sorted(rows) == [1, 3, 4]
+    names = list(rows[1])
+    assert names[names.index("worst_over_median") + 1:][:2] == ["bound_m", "efficiency"]
+    for n in (1, 4):
+        assert float(rows[n]["bound_m"]) == pytest.approx(np.mean(bounds[n]), rel=1e-12)
+        assert float(rows[n]["efficiency"]) == pytest.approx(
+            np.mean(cases[n]["efficiency"]), rel=1e-12)
+        assert float(rows[n]["bound_m"]) < float(rows[n]["mean_m"])
+    assert rows[3]["bound_m"] == rows[3]["efficiency"] == ""
+    assert float(rows[3]["mean_m"]) == pytest.approx(53.5)
+    markdown = (tmp_path / "table.md").read_text()
+    assert "| bound_m | efficiency |" in markdown and "posterior Cramer-Rao bound" in markdown
+    assert (tmp_path / "error_bound_vs_n.png").read_bytes().startswith(PNG_SIGNATURE)
+    assert "<svg" in (tmp_path / "error_bound_vs_n.svg").read_text()
 
 
 def test_distance_error_table_marks_missing_paper_values(tmp_path: Path) -> None:

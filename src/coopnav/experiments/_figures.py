@@ -1,10 +1,11 @@
-"""Figures of the studies: empirical CDFs and box plots of per-trial errors, as PNG and SVG."""
+"""Figures of the studies: empirical CDFs and box plots of per-trial errors, the error and the
+accuracy bound against the group size, as PNG and SVG."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -14,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coopnav.atomic import write_atomic
-from coopnav.experiments._spec import metric_values
+from coopnav.experiments._spec import metric_stat, metric_values
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -24,6 +25,9 @@ FORMATS = ("png", "svg")
 #: The per-trial metric the study figures show, and its axis label.
 ERROR_METRIC = "mean_position_error_m"
 ERROR_AXIS = "tracked UAV's error averaged over the flight (m)"
+#: The per-trial accuracy bound drawn next to the error (the group's posterior Cramer-Rao
+#: bound of the tracked UAV, averaged over the flight like the error).
+BOUND_METRIC = "crlb_drms_m"
 
 
 def save_png_svg(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
@@ -119,3 +123,61 @@ def write_error_boxes(folders: dict[str, Path], layout: dict[str, dict[str, str]
     if not groups:
         return []
     return save_png_svg(plot_boxes(groups, ERROR_AXIS, title), out_dir, "boxes")
+
+
+def _on_log_axis(values: dict[int, float | None]) -> dict[int, float]:
+    """The entries of ``values`` that can be drawn on a log axis (finite and positive)."""
+    return {n: float(v) for n, v in values.items()
+            if v is not None and bool(np.isfinite(v)) and v > 0}
+
+
+def _stat_by_n(summaries: dict[int, dict[str, Any]], metric: str,
+               stat: str = "mean") -> dict[int, float]:
+    """``stat`` of ``metric`` by group size, where it can be drawn on a log axis."""
+    return _on_log_axis({n: metric_stat(summary, metric, stat)
+                         for n, summary in summaries.items()})
+
+
+def plot_error_bound_vs_n(summaries: dict[int, dict[str, Any]], paper_mean_m: dict[int, float],
+                          title: str) -> Figure:
+    """Against the group size N (the keys of ``summaries``, each a batch's ``summary.json``),
+    on a log y axis: the mean over trials of the per-trial error with a bar from its p5 to its
+    p95, the paper's mean (``paper_mean_m``, by N) as markers and the mean bound. A size
+    without an error is left out, and the bound line when no size has a bound."""
+    sizes = sorted(summaries)
+    fig, ax = plt.subplots(figsize=(7.0, 4.5), layout="constrained")
+    means = _stat_by_n(summaries, ERROR_METRIC)
+    shown = [n for n in sizes if n in means]
+    ax.plot(shown, [means[n] for n in shown], "o-", color="C0", lw=1.5,
+            label="coopnav: mean over trials, bar p5 to p95")
+    low = _stat_by_n(summaries, ERROR_METRIC, "p5")
+    high = _stat_by_n(summaries, ERROR_METRIC, "p95")
+    for n in shown:
+        if n in low and n in high:
+            ax.plot([n, n], [low[n], high[n]], "_-", color="C0", lw=1.0, markersize=10)
+    paper = _on_log_axis({n: paper_mean_m.get(n) for n in sizes})
+    if paper:
+        ax.plot(list(paper), list(paper.values()), "s", color="black", fillstyle="none",
+                markersize=7, label="paper: mean over trials")
+    bounds = _stat_by_n(summaries, BOUND_METRIC)
+    if bounds:
+        bounded = [n for n in sizes if n in bounds]
+        ax.plot(bounded, [bounds[n] for n in bounded], "^--", color="C3", lw=1.5,
+                label="bound (posterior Cramer-Rao): mean over trials")
+    ax.set_yscale("log")
+    ax.set_xticks(sizes)
+    ax.set_xlabel("group size N (UAVs)")
+    ax.set_ylabel("tracked UAV's error and bound, averaged over the flight (m)")
+    ax.grid(alpha=0.3, which="both")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def write_error_bound_vs_n(summaries: dict[int, dict[str, Any]], paper_mean_m: dict[int, float],
+                           out_dir: Path, stem: str, title: str) -> list[Path]:
+    """:func:`plot_error_bound_vs_n` of ``summaries`` (``summary.json`` by group size) as
+    ``stem.png`` and ``stem.svg``; nothing when no size has an error."""
+    if not _stat_by_n(summaries, ERROR_METRIC):
+        return []
+    return save_png_svg(plot_error_bound_vs_n(summaries, paper_mean_m, title), out_dir, stem)

@@ -10,9 +10,10 @@ field), and ``-offsets-cal``, the same after a GNSS-aided calibration flight bef
 A calibration moves where the flight after GNSS loss starts, so the calibrated cases are
 compared with ``baseline-cal``, the baseline flown the same way.
 
-The table gives the error per case, its ratio to the baseline's and to the baseline flown the
-same way, its ratio to dead reckoning, the ranges the tracked UAV's EKF rejected, and the
-error of the estimated offsets at the end.
+The table gives the error per case, its accuracy bound and the filter's efficiency (error
+over bound), its ratio to the baseline's and to the baseline flown the same way, its ratio to
+dead reckoning, the ranges the tracked UAV's EKF rejected, and the error of the estimated
+offsets at the end.
 """
 
 from __future__ import annotations
@@ -166,8 +167,8 @@ def _ratio(value: float | None, reference: float | None) -> float | None:
 
 
 def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
-    """``table.md``/``table.csv`` of the error per case against the baselines and dead
-    reckoning, and the CDFs."""
+    """``table.md``/``table.csv`` of the error per case against its accuracy bound, the
+    baselines and dead reckoning, and the CDFs."""
     summaries = {label: read_summary(folder) for label, folder in folders.items()}
     means = {label: metric_stat(summary, "mean_position_error_m")
              for label, summary in summaries.items()}
@@ -183,6 +184,8 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             "trials": summary["trials_done"],
             "mean_m": mean,
             "std_m": metric_stat(summary, "mean_position_error_m", "std"),
+            "bound_m": metric_stat(summary, "crlb_drms_m"),
+            "efficiency": metric_stat(summary, "efficiency"),
             "ratio_to_baseline": _ratio(mean, means.get(BASELINE)),
             "ratio_to_flown_baseline": _ratio(mean, means.get(flown_baseline(label))),
             "dr_mean_m": dr_mean,
@@ -191,8 +194,14 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             "offset_error_nt": metric_stat(summary, "offset_final_error_nt"),
         })
     note = (f"N = {N_UAVS}; error of the tracked UAV averaged over the flight, mean and std "
-            f"over trials. ratio_to_baseline: mean over the mean of {BASELINE} (fault-free, "
-            f"offsets not estimated, no calibration); ratio_to_flown_baseline: over the mean of "
+            "over trials. bound_m: the tracked UAV's accuracy bound, the group's posterior "
+            "Cramer-Rao bound (docs/method.md section 10) along the case's true flight with "
+            "the measurements it took, averaged over the flight like the error; efficiency: "
+            "error over bound, about 0.89 for an efficient filter; both means over trials, n/a "
+            "where the trials predate the bound. A case far above its bound is the filter's "
+            "fault, one near it the map's (or the sensors'). ratio_to_baseline: mean over the "
+            f"mean of {BASELINE} (fault-free, offsets not estimated, no calibration); "
+            "ratio_to_flown_baseline: over the mean of "
             f"the fault-free case flown the same way ({BASELINE_CAL} for the cases with the "
             f"calibration, {BASELINE} for the others); dr_ratio: mean over the same case's "
             "dead-reckoning mean. estimator: paper (Gaussian likelihood, no range gate) or the "

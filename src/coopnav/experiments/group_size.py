@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from coopnav.experiments._figures import write_error_cdfs
+from coopnav.experiments._figures import write_error_bound_vs_n, write_error_cdfs
 from coopnav.experiments._spec import (
     Study,
     group_size_cases,
@@ -30,11 +30,14 @@ PAPER_DR_STD_M = 552.9
 
 def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
     """``table.md`` and ``table.csv``: per N the error's mean and std next to the paper's, its
-    p95 and its worst trial against the median, the CRL distance errors next to the paper's
-    Table 3 and the shape's rotation; ``cdf_even`` and ``cdf_odd`` (PNG, SVG): the per-trial
-    error's CDF for even and odd N."""
+    p95 and its worst trial against the median, the mean accuracy bound and the filter's
+    efficiency (error over bound), the CRL distance errors next to the paper's Table 3 and the
+    shape's rotation; ``error_bound_vs_n`` (PNG, SVG): the mean error (bars p5 to p95), the
+    paper's mean and the mean bound against N; ``cdf_even`` and ``cdf_odd`` (PNG, SVG): the
+    per-trial error's CDF for even and odd N."""
+    summaries = dict(size_summaries(folders, SIZES))
     rows = []
-    for n, summary in size_summaries(folders, SIZES):
+    for n, summary in summaries.items():
         median = metric_stat(summary, "mean_position_error_m", "median")
         worst = metric_stat(summary, "mean_position_error_m", "max")
         rows.append({
@@ -46,6 +49,8 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             "paper_std_m": PAPER_STD_M[n],
             "p95_m": metric_stat(summary, "mean_position_error_m", "p95"),
             "worst_over_median": None if not median or worst is None else worst / median,
+            "bound_m": metric_stat(summary, "crlb_drms_m"),
+            "efficiency": metric_stat(summary, "efficiency"),
             "measured_m": metric_stat(summary, "distance_error_measured_m"),
             "paper_measured_m": PAPER_MEASURED_M.get(n),
             "unmeasured_m": metric_stat(summary, "distance_error_unmeasured_m"),
@@ -59,12 +64,18 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
         })
     note = ("Error of the tracked UAV averaged over the flight, mean, std and p95 over "
             "trials; worst_over_median: the worst trial's over the median trial's. "
+            "bound_m: the tracked UAV's accuracy bound, the group's posterior Cramer-Rao bound "
+            "(docs/method.md section 10), averaged over the flight like the error; efficiency: "
+            "error over bound, about 0.89 for an efficient filter; both means over trials, n/a "
+            "where the trials predate the bound. "
             "measured_m, unmeasured_m: the CRL distance errors of pairs whose ranges the EKF "
             "used and of the others; rotation_deg: the EKF shape's RMS rotation, mean over "
             "trials; ranges_lost: the most in a trial. dr_*: dead reckoning in the same "
             "trials. paper_*: Yang et al., 2020, Tables 2 and 3 (docs/method.md section 6); "
             "the paper gives one dead-reckoning figure for all N.")
     written = write_tables(rows, out_dir, "Group size: position error (m)", note)
+    written += write_error_bound_vs_n(summaries, PAPER_MEAN_M, out_dir, "error_bound_vs_n",
+                                      "Group size: error and bound vs N")
     for parity, stem in ((0, "cdf_even"), (1, "cdf_odd")):
         cases = {f"N = {n}": size_label(n) for n in SIZES if n % 2 == parity}
         written += write_error_cdfs(folders, cases, out_dir, stem,
