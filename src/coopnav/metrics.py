@@ -259,15 +259,13 @@ def bound_metrics(record: TrialRecord, mean_error_m: float, present: NDArray[np.
     ``mean_position_error_m`` averages its error, ``crlb_drms_all_m`` over the UAVs still in
     the group (``present`` ``(K+1, N)``), ``efficiency`` = mean error / bound (an efficient
     filter with circular Gaussian errors gives about sqrt(pi) / 2 = 0.89: the mean of a
-    Rayleigh error is that fraction of its RMS), and ``crlb_wall_time_s``."""
+    Rayleigh error is that fraction of its RMS)."""
     if record.crlb_sigma_m is None:
-        return dict.fromkeys(("crlb_drms_m", "crlb_drms_all_m", "efficiency",
-                              "crlb_wall_time_s"))
+        return dict.fromkeys(("crlb_drms_m", "crlb_drms_all_m", "efficiency"))
     bound = float(record.crlb_sigma_m[:, record.config.scenario.tracked_uav].mean())
     return {"crlb_drms_m": bound,
             "crlb_drms_all_m": float(record.crlb_sigma_m[present].mean()),
-            "efficiency": mean_error_m / bound if bound > 0 else None,
-            "crlb_wall_time_s": record.crlb_wall_time_s}
+            "efficiency": mean_error_m / bound if bound > 0 else None}
 
 
 def _rms_deg(angles_rad: NDArray[np.float64]) -> float | None:

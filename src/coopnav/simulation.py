@@ -64,8 +64,8 @@ class TrialRecord:
     ``(N,)``: when each UAV was lost (``faults.uav_loss``), inf if never; from then on it
     stands still and sends nothing, and the metrics leave it out. With ``output.bound``,
     ``crlb_sigma_m`` ``(K+1, N)``: each UAV's accuracy bound (DRMS of the group's posterior
-    Cramer-Rao bound, m; :mod:`coopnav.bounds`) at every step, and the seconds it took,
-    computed after the flight (``wall_time_s`` is the flight's alone).
+    Cramer-Rao bound, m; :mod:`coopnav.bounds`) at every step, computed after the flight,
+    and the seconds it took (``crlb_wall_time_s``, part of ``wall_time_s``).
     """
 
     config: Config
@@ -260,10 +260,10 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
         record.dead_reckoning[k] = baseline.poses()
     record.events = estimator.events()
     record.ranges_by_pair = estimator.ranges_by_pair()
-    record.wall_time_s = time.perf_counter() - started
     if config.output.bound:
         bound = trial_bound(record, world)
         record.crlb_sigma_m, record.crlb_wall_time_s = bound.position_sigma_m, bound.wall_time_s
+    record.wall_time_s = time.perf_counter() - started
     return record
 
 
