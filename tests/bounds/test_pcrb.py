@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from coopnav.bounds import UAV_STATES, Flight, Noise, group_bound, odometry_step
+from coopnav.bounds import UAV_STATES, Flight, Noise, group_bound, uav_transition
 from coopnav.config import resolve_config
 from coopnav.estimation import motion
 from coopnav.maps import MagneticMap
@@ -137,12 +137,12 @@ def test_one_uav_matches_a_dense_recursion_with_numerical_jacobians(one_uav_flig
 
 
 def test_odometry_step_is_the_numerical_jacobian():
-    pose = np.array([[100.0, -20.0, 0.7]])
-    F, Q = odometry_step(pose[:, 2], np.array([48.0]), np.array([0.01]), 0.1,
-                         np.array([[0.09, 1e-8]]))
-    F_num, G_num = numerical_transition(pose[0], 48.0, 0.01, 0.1)
-    np.testing.assert_allclose(F[0], F_num, atol=1e-6)
-    np.testing.assert_allclose(Q[0], G_num @ np.diag([0.09, 1e-8]) @ G_num.T, atol=1e-9)
+    pose = np.array([100.0, -20.0, 0.7])
+    F, Q = np.empty((5, 5)), np.empty((5, 5))
+    uav_transition(pose[2], 48.0, 0.01, 0.1, 0.09, 1e-8, F, Q)
+    F_num, G_num = numerical_transition(pose, 48.0, 0.01, 0.1)
+    np.testing.assert_allclose(F, F_num, atol=1e-6)
+    np.testing.assert_allclose(Q, G_num @ np.diag([0.09, 1e-8]) @ G_num.T, atol=1e-9)
 
 
 def test_rougher_map_lowers_and_noisier_magnetometer_raises_the_bound(one_uav_flight, nav_map):

@@ -2,6 +2,7 @@
 (docs/method.md section 10)."""
 
 from coopnav.bounds._flight_only import FLIGHT_BOUND_KEYS, FlightBound, flight_bound
+from coopnav.bounds._kernels import uav_transition
 from coopnav.bounds._pcrb import (
     UAV_STATES,
     Bound,
@@ -9,7 +10,6 @@ from coopnav.bounds._pcrb import (
     Noise,
     bound_offsets,
     group_bound,
-    odometry_step,
     state_names,
     trial_bound,
 )
@@ -24,7 +24,7 @@ __all__ = [
     "bound_offsets",
     "flight_bound",
     "group_bound",
-    "odometry_step",
     "state_names",
     "trial_bound",
+    "uav_transition",
 ]

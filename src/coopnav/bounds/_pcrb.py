@@ -41,8 +41,7 @@ from numpy.typing import NDArray
 from scipy import linalg
 from threadpoolctl import threadpool_limits
 
-from coopnav.bounds._kernels import block_congruence
-from coopnav.estimation import motion
+from coopnav.bounds._kernels import block_congruence, carry_blocks
 from coopnav.estimation.offsets import OffsetModel
 
 if TYPE_CHECKING:
@@ -54,6 +53,8 @@ if TYPE_CHECKING:
 
 #: States per UAV: x, y, heading, speed bias, yaw-rate bias.
 UAV_STATES = 5
+#: The first of them, the pose, which odometry moves; the biases are constants.
+POSE_STATES = 3
 
 
 @dataclass(frozen=True)
@@ -185,51 +186,35 @@ def _recursion(flight: Flight, noise: Noise, navigation_map: MagneticMap,
     heading_var = np.empty((steps + 1, n))
     position_var[0] = blocks[:, 0, 0] + blocks[:, 1, 1]
     heading_var[0] = blocks[:, 2, 2]
-    odometry_noise = np.stack([noise.sigma_v_mps**2, noise.sigma_yaw_rate_rps**2], axis=1)
-    epoch_of_step = {int(k): r for r, k in enumerate(flight.radio_step_k)}
-    gradient = _map_gradients(flight, navigation_map, method)
-    chain, chain_noise = _identity_chain(n), np.zeros((n, UAV_STATES, UAV_STATES))
-    last_epoch_k = 0
-    for k in range(1, steps + 1):
-        F, Q = odometry_step(flight.truth[k - 1, :, 2], flight.speed_mps[k - 1],
-                             flight.yaw_rate_rps[k - 1], dt, odometry_noise)
-        blocks = F @ blocks @ F.transpose(0, 2, 1) + Q
-        chain_noise = F @ chain_noise @ F.transpose(0, 2, 1) + Q
-        chain = F @ chain
-        r = epoch_of_step.get(k)
-        if r is not None:
-            _propagate(cov, chain, chain_noise)
-            if offsets is not None:
-                _propagate_offsets(cov, offsets, (k - last_epoch_k) * dt,
-                                   flight.truth[k, :, :2], p)
-            _update(cov, *_measurements(flight, noise, gradient, offsets, r, k))
-            blocks = _diagonal_blocks(cov, n)
-            chain, chain_noise = _identity_chain(n), np.zeros_like(chain_noise)
-            last_epoch_k = k
+    ranges = _range_rows(flight, noise)
+    readings = _reading_rows(flight, noise, _map_gradients(flight, navigation_map, method),
+                             offsets)
+    diagonal = _diagonal_entries(n, size)
+    var_v, var_w = noise.sigma_v_mps**2, noise.sigma_yaw_rate_rps**2
+    last_k = 0
+    # Each radio step (epoch) at odometry step k, then the steps after the last one.
+    for r, k in [*enumerate(flight.radio_step_k.tolist()), (None, steps)]:
+        chain = np.broadcast_to(np.eye(UAV_STATES), (n, UAV_STATES, UAV_STATES)).copy()
+        chain_noise = np.zeros((n, UAV_STATES, UAV_STATES))
+        between = slice(last_k, k)
+        carry_blocks(flight.truth[between, :, 2], flight.speed_mps[between],
+                     flight.yaw_rate_rps[between], dt, var_v, var_w, blocks, chain,
+                     chain_noise, position_var[last_k + 1:k + 1], heading_var[last_k + 1:k + 1])
+        if r is None:
+            break
+        _propagate(cov, chain, chain_noise, diagonal)
+        if offsets is not None:
+            _propagate_offsets(cov, offsets, (k - last_k) * dt, flight.truth[k, :, :2], p)
+        _update(cov, *_measurements(ranges, readings, size, r))
+        blocks = _diagonal_blocks(cov, n)
         position_var[k] = blocks[:, 0, 0] + blocks[:, 1, 1]
         heading_var[k] = blocks[:, 2, 2]
+        last_k = k
     return Bound(time_s=np.arange(steps + 1) * dt,
                  position_sigma_m=np.sqrt(np.maximum(position_var, 0.0)),
                  heading_sigma_rad=np.sqrt(np.maximum(heading_var, 0.0)),
                  covariance=0.5 * (cov + cov.T), names=state_names(n, offsets),
                  wall_time_s=time.perf_counter() - started)
-
-
-def odometry_step(heading: NDArray[np.float64], speed: NDArray[np.float64],
-                  yaw_rate: NDArray[np.float64], dt: float,
-                  odometry_var: NDArray[np.float64]
-                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Every UAV's transition and process noise over one odometry step (eq. 24), ``(N, 5,
-    5)`` each: eq. 6's ``F`` on the pose, ``-G`` from the biases, ``G diag(odometry_var) G'``
-    the noise (``odometry_var`` ``(N, 2)``, speed and yaw-rate variances)."""
-    pose_f, pose_g = motion.jacobians(heading, speed, yaw_rate, dt)
-    n = pose_f.shape[0]
-    F = np.broadcast_to(np.eye(UAV_STATES), (n, UAV_STATES, UAV_STATES)).copy()
-    F[:, :3, :3] = pose_f
-    F[:, :3, 3:] = -pose_g
-    Q = np.zeros((n, UAV_STATES, UAV_STATES))
-    Q[:, :3, :3] = (pose_g * odometry_var[:, None, :]) @ pose_g.transpose(0, 2, 1)
-    return F, Q
 
 
 def _prior_blocks(noise: Noise, n: int) -> NDArray[np.float64]:
@@ -240,10 +225,6 @@ def _prior_blocks(noise: Noise, n: int) -> NDArray[np.float64]:
     blocks[:, 3, 3] = noise.bias_v_sigma_mps**2
     blocks[:, 4, 4] = noise.bias_yaw_rate_sigma_rps**2
     return blocks
-
-
-def _identity_chain(n: int) -> NDArray[np.float64]:
-    return np.broadcast_to(np.eye(UAV_STATES), (n, UAV_STATES, UAV_STATES)).copy()
 
 
 def _set_blocks(cov: NDArray[np.float64], blocks: NDArray[np.float64]) -> None:
@@ -258,12 +239,21 @@ def _diagonal_blocks(cov: NDArray[np.float64], n: int) -> NDArray[np.float64]:
 
 
 def _propagate(cov: NDArray[np.float64], chain: NDArray[np.float64],
-               chain_noise: NDArray[np.float64]) -> None:
+               chain_noise: NDArray[np.float64], diagonal: NDArray[np.int64]) -> None:
     """``P <- F P F' + Q`` in place, ``F`` block-diagonal (the UAVs' ``chain`` of steps) on
-    the UAVs' states, ``Q`` = ``chain_noise`` on their diagonal blocks."""
-    block_congruence(cov, chain)
-    for i, block in enumerate(chain_noise):
-        cov[UAV_STATES * i:UAV_STATES * (i + 1), UAV_STATES * i:UAV_STATES * (i + 1)] += block
+    the UAVs' states, ``Q`` = ``chain_noise`` on their diagonal blocks, whose entries are
+    ``diagonal`` in the flat ``P`` (:func:`_diagonal_entries`)."""
+    block_congruence(cov, chain, POSE_STATES)
+    cov.reshape(-1)[diagonal] += chain_noise.ravel()
+
+
+def _diagonal_entries(n: int, size: int) -> NDArray[np.int64]:
+    """The flat indices in a ``(size, size)`` matrix of the UAVs' diagonal blocks, ``(N * 25,)``
+    in the order of an ``(N, 5, 5)`` array."""
+    first = UAV_STATES * np.arange(n)[:, None, None]
+    within = np.arange(UAV_STATES)
+    return np.asarray(((first + within[None, :, None]) * size
+                       + first + within[None, None, :]).ravel())
 
 
 def _propagate_offsets(cov: NDArray[np.float64], offsets: OffsetModel, dt_s: float,
@@ -285,35 +275,74 @@ def _map_gradients(flight: Flight, navigation_map: MagneticMap, method: Method
     return np.stack([gx, gy], axis=-1)
 
 
-def _measurements(flight: Flight, noise: Noise, gradient: NDArray[np.float64],
-                  offsets: OffsetModel | None, r: int, k: int
-                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(H, R)`` of radio step ``r`` (at odometry step ``k``): a row per range taken and per
-    reading taken at a point where the map is defined, and the noise variances."""
+@dataclass(frozen=True)
+class _Rows:
+    """Measurement rows of every radio step: the nonzero ``columns`` of each row of ``H`` and
+    their ``values`` ``(M, c)``, the noise variances ``var`` ``(M,)``; radio step ``r``'s rows
+    are ``starts[r]:starts[r + 1]``."""
+
+    columns: NDArray[np.int64]
+    values: NDArray[np.float64]
+    var: NDArray[np.float64]
+    starts: NDArray[np.int64]
+
+    @classmethod
+    def of(cls, steps: NDArray[np.int64], n_radio: int, columns: NDArray[np.int64],
+           values: NDArray[np.float64], var: NDArray[np.float64]) -> _Rows:
+        """Rows ordered by their radio step ``steps`` ``(M,)``, sorted."""
+        starts = np.searchsorted(steps, np.arange(n_radio + 1))
+        return cls(columns, values, var, starts)
+
+    def fill(self, H: NDArray[np.float64], first_row: int, r: int) -> int:
+        """Write radio step ``r``'s rows into ``H`` from ``first_row``; returns the row after."""
+        rows = slice(self.starts[r], self.starts[r + 1])
+        count = rows.stop - rows.start
+        H[np.arange(first_row, first_row + count)[:, None], self.columns[rows]] = \
+            self.values[rows]
+        return first_row + count
+
+
+def _range_rows(flight: Flight, noise: Noise) -> _Rows:
+    """A row per range taken, once per pair: ``h = (u, -u)`` on the two positions, ``u`` the
+    unit vector from the partner to the lead at their true positions; the worse radio's
+    variance."""
     n = flight.n_uavs
-    p = UAV_STATES * n
-    size = p + (offsets.n_states if offsets is not None else 0)
-    xy = flight.truth[k, :, :2]
-    lead = np.flatnonzero(flight.ranged[r] & (flight.partner[r] > np.arange(n)))
-    other = flight.partner[r, lead]
-    delta = xy[lead] - xy[other]
+    steps, lead = np.nonzero(flight.ranged & (flight.partner > np.arange(n)))
+    other = flight.partner[steps, lead]
+    xy = flight.truth[flight.radio_step_k[steps], :, :2]
+    rows = np.arange(steps.size)
+    delta = xy[rows, lead] - xy[rows, other]
     unit = delta / np.linalg.norm(delta, axis=1, keepdims=True)
-    readers = np.flatnonzero(flight.read[r] & np.isfinite(gradient[r]).all(axis=1))
-    gx, gy = gradient[r, readers, 0], gradient[r, readers, 1]
-    H = np.zeros((lead.size + readers.size, size))
-    rows = np.arange(lead.size)
-    for axis in (0, 1):
-        H[rows, UAV_STATES * lead + axis] = unit[:, axis]
-        H[rows, UAV_STATES * other + axis] = -unit[:, axis]
-    rows = lead.size + np.arange(readers.size)
-    H[rows, UAV_STATES * readers] = gx
-    H[rows, UAV_STATES * readers + 1] = gy
-    if offsets is not None and readers.size:
-        states = offsets.reading_states(readers)
-        for column in states.T:
-            H[rows, p + column] = 1.0
-    var = np.concatenate([np.maximum(noise.sigma_range_m[lead], noise.sigma_range_m[other])**2,
-                          noise.sigma_mag_nt[readers]**2])
+    columns = UAV_STATES * np.column_stack([lead, lead, other, other]) + np.array([0, 1, 0, 1])
+    values = np.column_stack([unit, -unit])
+    var = np.maximum(noise.sigma_range_m[lead], noise.sigma_range_m[other])**2
+    return _Rows.of(steps, flight.radio_step_k.size, columns, values, var)
+
+
+def _reading_rows(flight: Flight, noise: Noise, gradient: NDArray[np.float64],
+                  offsets: OffsetModel | None) -> _Rows:
+    """A row per reading taken where the map is defined: the map's gradient on the UAV's
+    position, 1 on its offset states; the magnetometer's variance."""
+    steps, uav = np.nonzero(flight.read & np.isfinite(gradient).all(axis=2))
+    columns = [UAV_STATES * uav, UAV_STATES * uav + 1]
+    values = [gradient[steps, uav, 0], gradient[steps, uav, 1]]
+    if offsets is not None:
+        for states in offsets.reading_states(uav).T:
+            columns.append(UAV_STATES * flight.n_uavs + states)
+            values.append(np.ones(uav.size))
+    return _Rows.of(steps, flight.radio_step_k.size, np.column_stack(columns),
+                    np.column_stack(values), noise.sigma_mag_nt[uav]**2)
+
+
+def _measurements(ranges: _Rows, readings: _Rows, size: int, r: int
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(H, R)`` of radio step ``r``: its ranges' rows, then its readings', over ``size``
+    states, and the noise variances."""
+    count = [rows.starts[r + 1] - rows.starts[r] for rows in (ranges, readings)]
+    H = np.zeros((sum(count), size))
+    readings.fill(H, ranges.fill(H, 0, r), r)
+    var = np.concatenate([ranges.var[ranges.starts[r]:ranges.starts[r + 1]],
+                          readings.var[readings.starts[r]:readings.starts[r + 1]]])
     return H, var
 
 
@@ -325,7 +354,7 @@ def _update(cov: NDArray[np.float64], H: NDArray[np.float64], var: NDArray[np.fl
         return
     cross = cov @ H.T
     innovation = H @ cross + np.diag(var)
-    factor = linalg.cholesky(innovation, lower=True, check_finite=False)
+    factor = np.linalg.cholesky(innovation)
     gain_root = linalg.solve_triangular(factor, cross.T, lower=True, check_finite=False)
     cov -= gain_root.T @ gain_root
 
