@@ -205,7 +205,7 @@ def _recursion(flight: Flight, noise: Noise, navigation_map: MagneticMap,
         _propagate(cov, chain, chain_noise, diagonal)
         if offsets is not None:
             _propagate_offsets(cov, offsets, (k - last_k) * dt, flight.truth[k, :, :2], p)
-        _update(cov, *_measurements(ranges, readings, size, r))
+        _update(cov, ranges.at(r), readings.at(r))
         blocks = _diagonal_blocks(cov, n)
         position_var[k] = blocks[:, 0, 0] + blocks[:, 1, 1]
         heading_var[k] = blocks[:, 2, 2]
@@ -293,13 +293,11 @@ class _Rows:
         starts = np.searchsorted(steps, np.arange(n_radio + 1))
         return cls(columns, values, var, starts)
 
-    def fill(self, H: NDArray[np.float64], first_row: int, r: int) -> int:
-        """Write radio step ``r``'s rows into ``H`` from ``first_row``; returns the row after."""
+    def at(self, r: int) -> tuple[NDArray[np.int64], NDArray[np.float64],
+                                  NDArray[np.float64]]:
+        """Radio step ``r``'s ``columns``, ``values`` and ``var``."""
         rows = slice(self.starts[r], self.starts[r + 1])
-        count = rows.stop - rows.start
-        H[np.arange(first_row, first_row + count)[:, None], self.columns[rows]] = \
-            self.values[rows]
-        return first_row + count
+        return self.columns[rows], self.values[rows], self.var[rows]
 
 
 def _range_rows(flight: Flight, noise: Noise) -> _Rows:
@@ -334,26 +332,19 @@ def _reading_rows(flight: Flight, noise: Noise, gradient: NDArray[np.float64],
                     np.column_stack(values), noise.sigma_mag_nt[uav]**2)
 
 
-def _measurements(ranges: _Rows, readings: _Rows, size: int, r: int
-                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(H, R)`` of radio step ``r``: its ranges' rows, then its readings', over ``size``
-    states, and the noise variances."""
-    count = [rows.starts[r + 1] - rows.starts[r] for rows in (ranges, readings)]
-    H = np.zeros((sum(count), size))
-    readings.fill(H, ranges.fill(H, 0, r), r)
-    var = np.concatenate([ranges.var[ranges.starts[r]:ranges.starts[r + 1]],
-                          readings.var[readings.starts[r]:readings.starts[r + 1]]])
-    return H, var
-
-
-def _update(cov: NDArray[np.float64], H: NDArray[np.float64], var: NDArray[np.float64]
-            ) -> None:
+def _update(cov: NDArray[np.float64], *groups: tuple[
+        NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]) -> None:
     """Eq. 25 as the Kalman update ``P -= W' W``, ``W = L^-1 H P`` with ``L L' = H P H' +
-    R``, in place."""
-    if not var.size:
+    R``, in place, for the rows of ``groups`` (each ``columns``, ``values``, ``var`` of
+    :class:`_Rows`). ``H`` has a few nonzeros a row, so ``P H'`` and ``H P H'`` are gathered
+    from those columns rather than multiplied out."""
+    cross = np.concatenate([np.einsum("smc,mc->sm", cov[:, columns], values)
+                            for columns, values, _ in groups], axis=1)
+    if not cross.shape[1]:
         return
-    cross = cov @ H.T
-    innovation = H @ cross + np.diag(var)
+    innovation = np.concatenate([np.einsum("mcb,mc->mb", cross[columns], values)
+                                 for columns, values, _ in groups], axis=0)
+    innovation[np.diag_indices_from(innovation)] += np.concatenate([g[2] for g in groups])
     factor = np.linalg.cholesky(innovation)
     gain_root = linalg.solve_triangular(factor, cross.T, lower=True, check_finite=False)
     cov -= gain_root.T @ gain_root
