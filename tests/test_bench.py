@@ -79,6 +79,8 @@ FIGURES = (
     "trial_per_vehicle_loaded_slowdown", "trial_tracked_low_priority_s",
     "trial_tracked_low_priority_slowdown", "filter_n8_step_ms", "filter_offsets_step_ms",
     "filter_offsets_map_step_ms", "filter_offsets_step_ratio", "filter_offsets_map_step_ratio",
+    "bound_s", "bound_n64_s", "bound_real_time_factor", "bound_n64_real_time_factor",
+    "bound_trial_ratio", "bound_n64_trial_ratio",
 )
 MACHINE = ("cores", "cores_available", "cpu_model", "numba_threading_layer", "numba_threads",
            "numba_version", "numpy_version", "python_version", "omp_wait_policy",

@@ -391,7 +391,7 @@ def bench(
     out: Annotated[Path | None, typer.Option("--out", help="Also write the JSON here.")] = None,
     only: Annotated[str | None, typer.Option(
         "--only", help="Comma list of parts: kernel, interp, filter, offsets, ekf, floor, "
-        "trials, loaded, breakdown, mc, startup (default: all).")] = None,
+        "trials, bound, loaded, breakdown, mc, startup (default: all).")] = None,
 ) -> None:
     """Measure the kernels, filter steps, trials, Monte Carlo throughput and start-up, each
     against a reference of the same run; report the targets met (progress on stderr)."""

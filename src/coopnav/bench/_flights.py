@@ -1,4 +1,5 @@
-"""The whole-flight measurements: single trials, Monte Carlo throughput, start-up time.
+"""The whole-flight measurements: single trials, the accuracy bound of a flight, Monte Carlo
+throughput, start-up time.
 
 As in :mod:`coopnav.bench._cases`, each function is one measurement holding the only call of
 what it measures, and returns its figures with the settings they were measured with.
@@ -23,11 +24,13 @@ from coopnav.bench._scaling import two_process_scaling
 from coopnav.bench._scene import SEED
 from coopnav.bench._settings import BenchSettings, Log
 from coopnav.bench._timing import peak_rss_mb
+from coopnav.bounds import trial_bound
 from coopnav.config import Config, resolve_config
 from coopnav.maps import MagneticMap
 from coopnav.montecarlo import Backend, run_batch, worker_session
+from coopnav.seeding import stream
 from coopnav.simulation import run_trial
-from coopnav.world import load_navigation_map
+from coopnav.world import build_world, load_navigation_map
 
 #: Flight time of the untimed warm-up trial before each timed one, s: long enough to reach
 #: every kernel (a radio and a magnetometer step), so compilation and cache loads stay out.
@@ -53,13 +56,14 @@ STARTUP_ARGS = ("run", "--set", "scenario.duration_s=1", "--set", "output.timese
 
 def trial_config(n_uavs: int, mode: str, duration_s: float, particles: int) -> Config:
     """The paper's baseline with group size, flight time and particles set, and no output
-    files (``output.timeseries``, ``plots`` and ``particle_snapshots`` off); ``mode`` is a
-    ``filter.mode``, or :data:`LOOP_ONLY` for the dead-reckoning estimator."""
+    files (``output.timeseries``, ``plots`` and ``particle_snapshots`` off) and no accuracy
+    bound (``output.bound``, measured apart: :func:`bound`); ``mode`` is a ``filter.mode``, or
+    :data:`LOOP_ONLY` for the dead-reckoning estimator."""
     estimator = ['estimator="dead-reckoning"'] if mode == LOOP_ONLY else [f'filter.mode="{mode}"']
     return resolve_config(None, "paper", [
         f"scenario.n_uavs={n_uavs}", f"scenario.duration_s={duration_s}",
         f"filter.particles={particles}", *estimator, "output.timeseries=false",
-        "output.plots=false", "output.particle_snapshots=0",
+        "output.plots=false", "output.particle_snapshots=0", "output.bound=false",
     ])
 
 
@@ -119,6 +123,33 @@ def trials(settings: BenchSettings, log: Log) -> dict[str, Any]:
             figures["peak_rss_mb"] = peak_rss_mb()
     figures["trial_settings"] = {"duration_s": settings.trial_duration_s,
                                  "particles": settings.trial_particles, "preset": "paper",
+                                 "uavs": TRIAL_UAVS, "n64_uavs": SCALE_UAVS, "seed": SEED}
+    return figures
+
+
+def bound(settings: BenchSettings, log: Log) -> dict[str, Any]:
+    """The accuracy bound (:func:`coopnav.bounds.trial_bound`) of a dead-reckoning flight of
+    the single trials' length at N = 16 and N = 64, after an untimed bound of a short flight
+    (the compiled loops loaded).
+
+    Figures: the bound's wall time, s (``bound_s``, ``bound_n64_s``), and flight seconds per
+    wall second.
+    """
+    figures: dict[str, Any] = {}
+    for key, n_uavs in (("bound", TRIAL_UAVS), ("bound_n64", SCALE_UAVS)):
+        config = trial_config(n_uavs, LOOP_ONLY, settings.trial_duration_s, 1)
+        navigation_map = load_navigation_map(config.map)
+        world = build_world(config, navigation_map, stream(SEED, "map_error"))
+        warm_up = trial_config(n_uavs, LOOP_ONLY, WARM_UP_S, 1)
+        trial_bound(run_trial(warm_up, SEED, navigation_map), world)
+        record = run_trial(config, SEED, navigation_map)
+        start = time.perf_counter()
+        trial_bound(record, world)
+        wall_s = time.perf_counter() - start
+        log(f"  bound N={n_uavs}, {settings.trial_duration_s:g} s flight: {wall_s:.3g} s")
+        figures[f"{key}_s"] = wall_s
+        figures[f"{key}_real_time_factor"] = settings.trial_duration_s / wall_s
+    figures["bound_settings"] = {"duration_s": settings.trial_duration_s, "preset": "paper",
                                  "uavs": TRIAL_UAVS, "n64_uavs": SCALE_UAVS, "seed": SEED}
     return figures
 

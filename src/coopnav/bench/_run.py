@@ -26,6 +26,7 @@ MEASUREMENTS: dict[str, Measurement] = {
     "ekf": _cases.ekf_step,
     "floor": _cases.kernel_floor,
     "trials": _flights.trials,
+    "bound": _flights.bound,
     "loaded": _loaded.loaded_trials,
     "breakdown": _breakdown.trial_breakdown,
     "mc": _flights.monte_carlo,
@@ -47,6 +48,17 @@ def floor_ratios(figures: dict[str, Any]) -> dict[str, float]:
     machines are noisy). Only the trials whose floor was measured too."""
     return {trial.removesuffix("_s") + "_floor_ratio": figures[trial] / figures[floor]
             for trial, floor in FLOORS.items() if trial in figures and floor in figures}
+
+
+#: Each bound figure and the trial of the same group size and flight.
+BOUND_TRIALS = {"bound_s": "trial_tracked_s", "bound_n64_s": "trial_n64_tracked_s"}
+
+
+def bound_ratios(figures: dict[str, Any]) -> dict[str, float]:
+    """Each bound's time over the tracked trial's of the same group size measured in the same
+    run (``bound_trial_ratio``, ``bound_n64_trial_ratio``): what the bound adds to a trial."""
+    return {bound.removesuffix("_s") + "_trial_ratio": figures[bound] / figures[trial]
+            for bound, trial in BOUND_TRIALS.items() if bound in figures and trial in figures}
 
 
 def parse_parts(text: str | None) -> tuple[str, ...]:
@@ -109,6 +121,7 @@ def run_bench(quick: bool = False, parts: Iterable[str] = PARTS,
         result.update(MEASUREMENTS[part](settings, log))
         log(f"bench: {part} done in {time.perf_counter() - part_started:.1f} s")
     result.update(floor_ratios(result))
+    result.update(bound_ratios(result))
     result["bench_wall_s"] = time.perf_counter() - started
     result["machine"] = describe_machine()
     result["targets"] = judge_targets(result, quick)
