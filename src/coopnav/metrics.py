@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -263,9 +264,10 @@ def bound_metrics(record: TrialRecord, mean_error_m: float, present: NDArray[np.
     if record.crlb_sigma_m is None:
         return dict.fromkeys(("crlb_drms_m", "crlb_drms_all_m", "efficiency"))
     bound = float(record.crlb_sigma_m[:, record.config.scenario.tracked_uav].mean())
-    return {"crlb_drms_m": bound,
-            "crlb_drms_all_m": float(record.crlb_sigma_m[present].mean()),
-            "efficiency": mean_error_m / bound if bound > 0 else None}
+    usable = math.isfinite(bound) and bound > 0 and math.isfinite(mean_error_m)
+    return {"crlb_drms_m": _finite_or_none(bound),
+            "crlb_drms_all_m": _finite_or_none(float(record.crlb_sigma_m[present].mean())),
+            "efficiency": mean_error_m / bound if usable else None}
 
 
 def _rms_deg(angles_rad: NDArray[np.float64]) -> float | None:

@@ -266,3 +266,15 @@ def test_filters_mean_squared_error_is_not_below_the_bound(nav_map):
         assert summary["efficiency"] == pytest.approx(errors.mean() / summary["crlb_drms_m"])
     standard_error = np.std(squares, ddof=1) / np.sqrt(len(squares))
     assert np.mean(squares) + 2.5 * standard_error >= np.mean(bounds)
+
+
+def test_noiseless_ranges_and_an_overflowing_prior_give_a_bound_not_an_error():
+    rng = np.random.default_rng(3)
+    flight = random_flight(rng, 3, 60)
+    exact = group_bound(flight, noise(3, sigma_range=0.0), planar_map(0.01, 0.02))
+    noisy = group_bound(flight, noise(3), planar_map(0.01, 0.02))
+    assert np.isfinite(exact.position_sigma_m).all()
+    assert np.all(exact.position_sigma_m <= noisy.position_sigma_m * (1 + 1e-9))
+    huge = dataclasses.replace(noise(3), start_sigma_m=1e308)
+    overflow = group_bound(flight, huge, planar_map(0.01, 0.02)).position_sigma_m
+    assert not np.isfinite(overflow[-1]).any()

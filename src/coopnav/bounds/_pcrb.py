@@ -164,9 +164,11 @@ def group_bound(flight: Flight, noise: Noise, navigation_map: MagneticMap,
     interpolated by ``method`` as the filters do.
 
     BLAS and the map's compiled loops run on one thread meanwhile: the matrices (5N x 5N) are
-    too small for threads to pay.
+    too small for threads to pay. Noise so large that the covariance overflows (a setting
+    that validates, such as a start sigma of 1e308 m) gives a bound of inf or NaN from then
+    on, not an error.
     """
-    with threadpool_limits(limits=1):
+    with threadpool_limits(limits=1), np.errstate(over="ignore", invalid="ignore"):
         return _recursion(flight, noise, navigation_map, offsets, method)
 
 
@@ -220,8 +222,8 @@ def _recursion(flight: Flight, noise: Noise, navigation_map: MagneticMap,
 def _prior_blocks(noise: Noise, n: int) -> NDArray[np.float64]:
     """``(N, 5, 5)`` each UAV's prior: the start's position and heading, the biases'."""
     blocks = np.zeros((n, UAV_STATES, UAV_STATES))
-    blocks[:, 0, 0] = blocks[:, 1, 1] = noise.start_sigma_m**2
-    blocks[:, 2, 2] = noise.start_heading_sigma_rad**2
+    blocks[:, 0, 0] = blocks[:, 1, 1] = np.float64(noise.start_sigma_m)**2
+    blocks[:, 2, 2] = np.float64(noise.start_heading_sigma_rad)**2
     blocks[:, 3, 3] = noise.bias_v_sigma_mps**2
     blocks[:, 4, 4] = noise.bias_yaw_rate_sigma_rps**2
     return blocks
@@ -345,7 +347,16 @@ def _update(cov: NDArray[np.float64], *groups: tuple[
     innovation = np.concatenate([np.einsum("mcb,mc->mb", cross[columns], values)
                                  for columns, values, _ in groups], axis=0)
     innovation[np.diag_indices_from(innovation)] += np.concatenate([g[2] for g in groups])
-    factor = np.linalg.cholesky(innovation)
+    if not np.isfinite(innovation).all():
+        cov[:] = np.nan
+        return
+    try:
+        factor = np.linalg.cholesky(innovation)
+    except np.linalg.LinAlgError:
+        # Not positive definite in floating point (a noise of 0, or a prior of 1e300): the
+        # same update by the pseudo-inverse.
+        cov -= cross @ np.linalg.pinv(innovation, hermitian=True) @ cross.T
+        return
     gain_root = linalg.solve_triangular(factor, cross.T, lower=True, check_finite=False)
     cov -= gain_root.T @ gain_root
 
