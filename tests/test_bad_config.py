@@ -21,7 +21,7 @@ from pydantic.fields import FieldInfo
 
 from bad_inputs import tried
 from cli_helpers import assert_user_error, run
-from coopnav.config import Config, SensorOverride, resolve_config
+from coopnav.config import PRESETS, Config, SensorOverride, resolve_config
 from coopnav.errors import CoopnavError
 
 #: Settings of the examples that share a temporary-folder fixture (each writes its own file).
@@ -126,9 +126,18 @@ def assert_keeps_constraints(config: Config, key: str, info: FieldInfo) -> None:
 
 
 def _toml_file(path: Path, key: str, text: str) -> Path:
+    """The demo preset's values with ``key = text`` (a file stands for a preset, not beside
+    one: --config and --preset are one or the other)."""
     section, leaf = _section_and_leaf(key)
-    header = f"[{section}]\n" if section else ""
-    path.write_text(f"{header}{leaf} = {text}\n")
+    lines = [] if section else [f"{leaf} = {text}"]
+    for name, values in PRESETS["demo"].items():
+        lines.append(f"[{name}]")
+        lines += [f"{k} = {v!r}" for k, v in values.items() if (name, k) != (section, leaf)]
+        if name == section:
+            lines.append(f"{leaf} = {text}")
+    if section and section not in PRESETS["demo"]:
+        lines += [f"[{section}]", f"{leaf} = {text}"]
+    path.write_text("\n".join(lines) + "\n")
     return path
 
 
@@ -159,7 +168,7 @@ def test_numeric_values_in_a_toml_file_validate_or_name_file_and_key(tmp_path, f
     key, info = field
     path = _toml_file(tmp_path / "bad.toml", key, text)
     try:
-        config = resolve_config(path, "demo")
+        config = resolve_config(path)
     except CoopnavError as err:
         assert_names_key(err, key)
         assert str(path) in str(err)
@@ -197,7 +206,7 @@ def test_unknown_keys_are_refused_by_name(tmp_path, section, name, text, via_set
         if via_set:
             resolve_config(None, "demo", [f"{key}={text}"])
         else:
-            resolve_config(_toml_file(tmp_path / "extra.toml", key, text), "demo")
+            resolve_config(_toml_file(tmp_path / "extra.toml", key, text))
     assert_names_key(err.value, key)
 
 
@@ -235,7 +244,7 @@ def test_a_refused_value_exits_2_on_one_line_and_writes_nothing(tmp_path_factory
     out = folder / "result"
     extra = ["--trials", "2"] if command == "mc" else []
     if via_file:
-        given_as = ["--preset", "demo", "--config", _toml_file(folder / "bad.toml", key, text)]
+        given_as = ["--config", _toml_file(folder / "bad.toml", key, text)]
     else:
         given_as = ["--set", f"{key}={text}"]
     result = run(command, *extra, *given_as, "--out", out)

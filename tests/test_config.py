@@ -121,20 +121,19 @@ def test_set_values_are_toml_values():
     assert config.sensors.for_uav(0) == config.sensors.for_uav(3)
 
 
-def test_later_sources_win_preset_then_file_then_set(tmp_path):
+def test_later_sources_win_preset_or_file_then_set(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text("[scenario]\nn_uavs = 5\nduration_s = 100\n")
-    config = resolve_config(path, "paper", ["scenario.duration_s=50",
-                                            "scenario.duration_s=60"])
+    config = resolve_config(path, None, ["scenario.duration_s=50", "scenario.duration_s=60"])
     assert (config.scenario.n_uavs, config.scenario.duration_s) == (5, 60.0)
+    config = resolve_config(None, "demo", ["scenario.duration_s=50", "scenario.duration_s=60"])
+    assert (config.scenario.n_uavs, config.scenario.duration_s) == (4, 60.0)
 
 
 def test_overrides_never_write_into_a_preset(monkeypatch, tmp_path):
     monkeypatch.setitem(PRESETS, "nested", {"scenario": {"n_uavs": 4}, "map": {"truth": {}}})
-    path = tmp_path / "s.toml"
-    path.write_text("[sensors]\nsigma_v_mps = 0.7\n")
-    first = resolve_config(path, "nested", ["scenario.tracked_uav=3", "map.truth.error_std_nt=2",
-                                            "sensors.sigma_mag_nt=1"])
+    first = resolve_config(None, "nested", ["scenario.tracked_uav=3", "map.truth.error_std_nt=2",
+                                            "sensors.sigma_mag_nt=1", "sensors.sigma_v_mps=0.7"])
     assert (first.scenario.n_uavs, first.scenario.tracked_uav) == (4, 3)
     assert PRESETS["nested"] == {"scenario": {"n_uavs": 4}, "map": {"truth": {}}}
     again = resolve_config(preset="nested")

@@ -8,10 +8,14 @@ filter, the ``paper`` preset the authors' tuning (their Table 3 distance errors 
 
 from __future__ import annotations
 
+import difflib
 import math
+import re
+import reprlib
 import tomllib
+import typing
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Self
 
 import tomli_w
 import yaml
@@ -25,13 +29,41 @@ from pydantic import (
     model_validator,
 )
 
-from coopnav.errors import CoopnavError
+from coopnav.errors import ConfigError, CoopnavError
 
 
 class Section(BaseModel):
-    """A config section: unknown keys, wrong types and NaN are refused; values are frozen."""
+    """A config section: unknown keys, wrong types and NaN are refused; values are frozen.
+
+    Building one with a bad value raises :class:`coopnav.errors.ConfigError`, one line naming
+    the dotted key and the problem, not pydantic's ``ValidationError``.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    def __init__(self, **data: Any) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as err:
+            raise config_error(err, type(self)) from None
+
+    @classmethod
+    def model_validate(cls, obj: Any, **kwargs: Any) -> Self:
+        """Validate a mapping; a bad value raises :class:`coopnav.errors.ConfigError`."""
+        try:
+            return super().model_validate(obj, **kwargs)
+        except ValidationError as err:
+            raise config_error(err, cls) from None
+
+    def __repr__(self) -> str:
+        try:
+            default = type(self)()
+        except ConfigError:  # a section with required fields: every value is news
+            return super().__repr__()
+        changed = _changed(default, self)
+        shown = ", ".join(f"{key}={reprlib.repr(value)}" for key, value in changed[:4])
+        more = f", ... {len(changed) - 4} more" if len(changed) > 4 else ""
+        return f"{type(self).__name__}({shown or 'defaults'}{more})"
 
     @field_validator("*", mode="before")
     @classmethod
@@ -200,6 +232,12 @@ class MapConfig(Section):
         "states it, nT; with filter.offsets = estimated a state per UAV (docs/method.md section 9)")
     error_correlation_m: float = Field(
         2000.0, gt=0, description="correlation length of the navigation map's error, m")
+    grid_altitude_m: float | None = Field(
+        None, ge=0, le=1e5, description="altitude above ground the map file's grid was made "
+        "at, m, for a file that gives none (GXF, GeoTIFF, XYZ); none: the file's own")
+    fill: bool = Field(
+        False, description="fill the map's NaN holes before flying (MagneticMap.fill_nan); "
+        "false: fly them as they are, a reading over a hole carries no information")
     truth: TruthMapConfig = Field(default_factory=TruthMapConfig)
 
 
@@ -465,6 +503,17 @@ class Config(Section):
     output: OutputConfig = Field(default_factory=OutputConfig)
     faults: FaultsConfig = Field(default_factory=FaultsConfig)
 
+    def __repr__(self) -> str:
+        path = self.map.path.name if self.map.path is not None else "synthetic"
+        head = (f"n_uavs={self.scenario.n_uavs}, duration_s={self.scenario.duration_s:g}, "
+                f"estimator={self.estimator}, particles={self.filter.particles}, map={path}")
+        changed = [key for key, _ in _changed(Config(), self)]
+        if not changed:
+            return f"Config({head}; the defaults elsewhere)"
+        named = ", ".join(changed[:3]) + (", ..." if len(changed) > 3 else "")
+        keys = "key differs" if len(changed) == 1 else "keys differ"
+        return f"Config({head}; {len(changed)} {keys} from the defaults: {named})"
+
     @model_validator(mode="after")
     def _indices_in_group(self) -> Config:
         n = self.scenario.n_uavs
@@ -501,44 +550,124 @@ PRESETS: dict[str, dict[str, Any]] = {
 def resolve_config(
     path: str | Path | None = None, preset: str | None = None, overrides: list[str] | None = None
 ) -> Config:
-    """Build a validated config: a preset, then a TOML/YAML file, then ``KEY=VALUE`` overrides.
+    """Build a validated config: a preset or a TOML/YAML file, then ``KEY=VALUE`` overrides.
 
     Raises
     ------
     CoopnavError
-        One line naming the file, the key and the problem.
+        One line naming the source (the file and line, or ``--set KEY``), the key and the
+        problem; also when both a file and a preset are given.
     """
+    if path is not None and preset is not None:
+        raise CoopnavError(
+            f"--config {path} and --preset {preset} both given: use one, or put the preset's "
+            f"values in the file (coopnav config show --preset {preset} prints them)")
     data: dict[str, Any] = {}
+    key_lines: dict[str, int] = {}
     if preset is not None:
         if preset not in PRESETS:
             raise CoopnavError(f"--preset {preset!r} unknown; presets: {', '.join(PRESETS)}")
         data = _merged(data, PRESETS[preset])
     if path is not None:
-        data = _merged(data, read_config_file(Path(path)))
+        text = _config_text(Path(path))
+        data = _merged(data, _parse_config(Path(path), text))
+        key_lines = config_key_lines(Path(path), text)
+    set_keys = []
     for item in overrides or []:
         key, value = parse_override(item)
         set_dotted(data, key, value)
-    return validate_config(data, where=str(path) if path else "config")
+        set_keys.append(key)
+    try:
+        return validate_config(data, where=str(path) if path else "config")
+    except ConfigError as err:
+        raise err.at(_located(err, str(path) if path else "config", key_lines, set_keys)) \
+            from None
+
+
+def _located(err: ConfigError, where: str, key_lines: dict[str, int], set_keys: list[str]
+             ) -> str:
+    """Where a bad key came from: the last ``--set`` of it, else its line in the file."""
+    for key in reversed(set_keys):
+        if err.key == key or err.key.startswith(f"{key}.") or key.startswith(f"{err.key}."):
+            return "--set"
+    parts = err.key.split(".")
+    for end in range(len(parts), 0, -1):
+        line = key_lines.get(".".join(parts[:end]))
+        if line is not None:
+            return f"{where} line {line}"
+    return where
 
 
 def read_config_file(path: Path) -> dict[str, Any]:
     """The raw mapping of a TOML (``.toml``) or YAML (``.yaml``/``.yml``) config file."""
+    return _parse_config(path, _config_text(path))
+
+
+def _config_text(path: Path) -> str:
     if not path.is_file():
         raise CoopnavError(f"{path}: config file not found")
-    text = path.read_text(encoding="utf-8", errors="replace")
+    if path.suffix.lower() not in (".toml", ".yaml", ".yml"):
+        raise CoopnavError(f"{path}: config files are .toml, .yaml or .yml")
+    return path.read_text(encoding="utf-8", errors="replace")
+
+
+def _parse_config(path: Path, text: str) -> dict[str, Any]:
     try:
-        if path.suffix.lower() == ".toml":
-            data = tomllib.loads(text)
-        elif path.suffix.lower() in (".yaml", ".yml"):
-            data = yaml.safe_load(text) or {}
-        else:
-            raise CoopnavError(f"{path}: config files are .toml, .yaml or .yml")
+        toml = path.suffix.lower() == ".toml"
+        data = tomllib.loads(text) if toml else yaml.safe_load(text) or {}
     except (tomllib.TOMLDecodeError, yaml.YAMLError) as err:
         first = str(err).strip().splitlines()[0]
         raise CoopnavError(f"{path}: not valid {path.suffix[1:].upper()}: {first}") from err
     if not isinstance(data, dict):
         raise CoopnavError(f"{path}: the config must be a mapping of sections")
     return data
+
+
+_TOML_TABLE = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]")
+_TOML_KEY = re.compile(r"^\s*([\w\-\"'. ]+?)\s*=")
+
+
+def config_key_lines(path: Path, text: str) -> dict[str, int]:
+    """The 1-based line of every dotted key of a valid TOML or YAML config text (an array's
+    entries numbered from 0, as pydantic locates them). TOML keys are found by scanning the
+    lines (``tomllib`` keeps no positions), YAML keys from the composed nodes."""
+    if path.suffix.lower() != ".toml":
+        return _yaml_key_lines(yaml.compose(text, Loader=yaml.SafeLoader))
+    lines: dict[str, int] = {}
+    table: list[str] = []
+    entries: dict[str, int] = {}
+    for number, line in enumerate(text.splitlines(), 1):
+        header = _TOML_TABLE.match(line)
+        if header:
+            table = _toml_parts(header.group(2))
+            if header.group(1) == "[[":
+                name = ".".join(table)
+                entries[name] = entries.get(name, -1) + 1
+                table = [*table, str(entries[name])]
+            lines.setdefault(".".join(table), number)
+            continue
+        key = _TOML_KEY.match(line)
+        if key:
+            lines.setdefault(".".join([*table, *_toml_parts(key.group(1))]), number)
+    return lines
+
+
+def _toml_parts(dotted: str) -> list[str]:
+    return [part.strip().strip("\"'") for part in dotted.split(".")]
+
+
+def _yaml_key_lines(node: yaml.Node | None, prefix: str = "") -> dict[str, int]:
+    lines: dict[str, int] = {}
+    children: list[tuple[str, yaml.Node, yaml.Node]] = []
+    if isinstance(node, yaml.MappingNode):
+        children = [(str(key.value), key, value) for key, value in node.value]
+    elif isinstance(node, yaml.SequenceNode):
+        children = [(str(i), item, item) for i, item in enumerate(node.value)]
+    for name, marked, value in children:
+        lines.setdefault(f"{prefix}{name}", marked.start_mark.line + 1)
+        for key, line in _yaml_key_lines(value, f"{prefix}{name}.").items():
+            lines.setdefault(key, line)
+    return lines
 
 
 def parse_override(item: str) -> tuple[str, Any]:
@@ -561,9 +690,9 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     for depth, part in enumerate(parts):
         fields = model.model_fields if model is not None else {}
         if model is not None and part not in fields:
-            known = ", ".join(fields)
+            hint = _did_you_mean(parts[:depth], part, list(fields))
             raise CoopnavError(f"--set {key}: unknown key {'.'.join(parts[: depth + 1])!r}; "
-                               f"known here: {known}")
+                               f"{hint + ' ' if hint else ''}known here: {', '.join(fields)}")
         if depth == len(parts) - 1:
             node[part] = value
             return
@@ -577,26 +706,94 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
 
 
 def validate_config(data: dict[str, Any], where: str = "config") -> Config:
-    """Validate a raw mapping; the first problem becomes one line naming its dotted key."""
+    """Validate a raw mapping; the first problem becomes one line naming its dotted key.
+
+    Raises
+    ------
+    ConfigError
+        ``"{where}: {key}: {problem}"``; a :class:`coopnav.errors.CoopnavError`.
+    """
     try:
         return Config.model_validate(data)
-    except ValidationError as err:
-        first = err.errors()[0]
-        loc = [str(p) for p in first["loc"]]
-        message = first["msg"].removeprefix("Value error, ")
-        # A section's own check is located at the section; its message starts with the key.
-        named = [*loc, *message.split(" ", 1)[0].split(".")]
-        if first["type"] == "value_error" and _is_key(named):
-            loc = named
-        key = ".".join(loc) or "(top level)"
-        got = f" (got {first['input']!r})" if "input" in first and first["type"] != "missing" \
-            and not isinstance(first["input"], dict) else ""
-        raise CoopnavError(f"{where}: {key}: {message}{got}") from None
+    except ConfigError as err:
+        raise err.at(where) from None
 
 
-def _is_key(parts: list[str]) -> bool:
-    """Whether ``parts`` is the dotted path of a config field."""
-    model: type[BaseModel] | None = Config
+#: The key of an error of the whole config, not of one key.
+TOP_LEVEL = "(top level)"
+UNKNOWN_KEY = "unknown key"
+
+
+def config_error(err: ValidationError, model: type[BaseModel]) -> ConfigError:
+    """pydantic's first error as one line: the dotted key and the problem, with the nearest
+    known keys for an unknown one."""
+    first = err.errors()[0]
+    loc = [str(p) for p in first["loc"]]
+    inner = first.get("ctx", {}).get("error")
+    if isinstance(inner, ConfigError):
+        # A section's own __init__ (pydantic calls it for nested sections) failed: its key is
+        # relative to the section.
+        key = ".".join([*loc, *([] if inner.key == TOP_LEVEL else [inner.key])]) or TOP_LEVEL
+        if inner.problem.startswith(UNKNOWN_KEY):
+            return ConfigError(model.__name__, key, _unknown_key(key.split("."), model))
+        return ConfigError(model.__name__, key, inner.problem)
+    message = first["msg"].removeprefix("Value error, ")
+    # A section's own check is located at the section; its message starts with the key.
+    named = [*loc, *message.split(" ", 1)[0].split(".")]
+    if first["type"] == "value_error" and _is_key(named, model):
+        loc = named
+    key = ".".join(loc) or TOP_LEVEL
+    if first["type"] == "extra_forbidden":
+        return ConfigError(model.__name__, key, _unknown_key(loc, model))
+    got = f" (got {first['input']!r})" if "input" in first and first["type"] != "missing" \
+        and not isinstance(first["input"], dict) else ""
+    return ConfigError(model.__name__, key, f"{message}{got}")
+
+
+def _unknown_key(parts: list[str], model: type[BaseModel]) -> str:
+    """The problem of an unknown key: the nearest known keys, else all of its section's."""
+    known = _section_fields(parts[:-1], model)
+    hint = _did_you_mean(parts[:-1], parts[-1], known) or f"known here: {', '.join(known)}"
+    return f"{UNKNOWN_KEY}; {hint}"
+
+
+def _did_you_mean(section: list[str], name: str, known: list[str]) -> str:
+    """``"did you mean a.b or a.c?"`` for the known keys nearest ``name``, else ``""``."""
+    near = difflib.get_close_matches(name, known, n=2)
+    if not near:
+        return ""
+    return f"did you mean {' or '.join('.'.join([*section, n]) for n in near)}?"
+
+
+def _section_fields(parts: list[str], model: type[BaseModel]) -> list[str]:
+    """The keys of the section at ``parts`` (list and dict entries stepped over)."""
+    current: type[BaseModel] | None = model
+    entry = False
+    for part in parts:
+        if entry:
+            entry = False
+            continue
+        if current is None or part not in current.model_fields:
+            return []
+        current, entry = _inner_model(current.model_fields[part].annotation)
+    return list(current.model_fields) if current is not None else []
+
+
+def _inner_model(annotation: Any) -> tuple[type[BaseModel] | None, bool]:
+    """The section type a field holds, and whether it holds it in a list or dict."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation, False
+    origin = typing.get_origin(annotation)
+    for arg in typing.get_args(annotation):
+        inner, contained = _inner_model(arg)
+        if inner is not None:
+            return inner, contained or origin in (list, dict, tuple)
+    return None, False
+
+
+def _is_key(parts: list[str], root: type[BaseModel] = Config) -> bool:
+    """Whether ``parts`` is the dotted path of a field of ``root``."""
+    model: type[BaseModel] | None = root
     for part in parts:
         if model is None or part not in model.model_fields:
             return False
@@ -622,3 +819,20 @@ def _merged(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
             out[key] = value
     return out
 
+
+
+def _changed(default: BaseModel, model: BaseModel) -> list[tuple[str, Any]]:
+    """``(dotted key, value)`` of every leaf of ``model`` that differs from ``default``."""
+    before = _leaves(default.model_dump(mode="json"))
+    return [(key, value) for key, value in _leaves(model.model_dump(mode="json")).items()
+            if before.get(key, object()) != value]
+
+
+def _leaves(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            out.update(_leaves(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out

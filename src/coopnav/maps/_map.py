@@ -24,6 +24,8 @@ Padding = Literal["none", "zero", "edge", "reflect"]
 #: Batches smaller than this are interpolated on one thread: waking numba's thread pool
 #: costs more than the work (0.1 to 4 ms a call on a busy 2-core machine, against ~10 us).
 PARALLEL_MIN_POINTS = 20_000
+#: Longest source a map's repr shows, characters: the repr stays one short line.
+REPR_SOURCE_CHARS = 80
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,6 +105,17 @@ class MagneticMap:
                 if coord.shape != values.shape:
                     raise CoopnavError(f"{where}: {name} must have the grid's shape {values.shape}")
                 object.__setattr__(self, name, coord)
+
+    def __repr__(self) -> str:
+        x0, x1, y0, y1 = self.extent_m
+        # A long source keeps both ends: a path's file name, a process's first words.
+        half = REPR_SOURCE_CHARS // 2 - 2
+        source = self.source if len(self.source) <= REPR_SOURCE_CHARS else \
+            f"{self.source[:half]}...{self.source[-half:]}"
+        return (f"MagneticMap(source={source!r}, shape=({self.ny}, {self.nx}), "
+                f"spacing_m=({self.dx_m:.6g}, {self.dy_m:.6g}), "
+                f"extent_km=({(x1 - x0) / 1e3:.3g} x {(y1 - y0) / 1e3:.3g}), "
+                f"altitude_m={self.altitude_m:g}, nan_fraction={self.nan_fraction:.3g})")
 
     # -- shape -------------------------------------------------------------------------------
 
