@@ -65,6 +65,9 @@ class Section(BaseModel):
         more = f", ... {len(changed) - 4} more" if len(changed) > 4 else ""
         return f"{type(self).__name__}({shown or 'defaults'}{more})"
 
+    def __str__(self) -> str:
+        return repr(self)
+
     @field_validator("*", mode="before")
     @classmethod
     def _no_boolean_as_number(cls, value: object, info: ValidationInfo) -> object:
