@@ -36,9 +36,58 @@ OFFSET_LONG_NAMES = {
                       "part + drift * t)",
 }
 
+#: CF ``units`` and ``long_name`` of the time series' variables and coordinates (those of
+#: the offsets: :data:`OFFSET_LONG_NAMES`); "1" is CF's dimensionless unit.
+ATTRIBUTES: dict[str, tuple[str, str]] = {
+    "time": ("s", "time since GNSS loss, odometry steps"),
+    "radio_time": ("s", "time since GNSS loss, radio steps"),
+    "uav": ("1", "UAV index (0-based)"),
+    **{f"{prefix}_{axis}_m": ("m", f"{what} {axis} position ({direction})")
+       for prefix, what in (("truth", "true"), ("estimate", "estimated"),
+                            ("dr", "dead-reckoning"), ("filter", "particle filter output"),
+                            ("crl", "tracked UAV's EKF (CRL)"))
+       for axis, direction in (("x", "east"), ("y", "north"))},
+    **{f"{prefix}_heading_rad": ("rad", f"{what} heading, from east counter-clockwise")
+       for prefix, what in (("truth", "true"), ("estimate", "estimated"),
+                            ("dr", "dead-reckoning"), ("filter", "particle filter output"))},
+    "speed_true_mps": ("m s-1", "true speed over the odometry step ending at time"),
+    "yaw_rate_true_rps": ("rad s-1", "true yaw rate over the odometry step ending at time"),
+    "speed_measured_mps": ("m s-1", "odometry speed (noise and bias) of the step ending at "
+                                    "time"),
+    "yaw_rate_measured_rps": ("rad s-1", "odometry yaw rate (noise and bias) of the step "
+                                         "ending at time"),
+    "position_error_m": ("m", "distance between estimated and true position"),
+    "dr_position_error_m": ("m", "distance between dead-reckoning and true position"),
+    "partner": ("1", "UAV ranged to at this radio step (-1: none)"),
+    "range_m": ("m", "measured range to the partner (NaN: none)"),
+    "magnetic_nt": ("nT", "magnetometer reading of the total-field anomaly (NaN: none)"),
+    "lag_steps": ("1", "age in radio steps of the UAV's newest complete packet (-1: none)"),
+    "lost_at_s": ("s", "time the UAV was lost (inf: never)"),
+    "filter_radio_step": ("1", "radio step of the filter output (k - s; -1: the start)"),
+    "ess": ("1", "effective sample size of the UAV's particle filter"),
+    "shape_rotation_deg": ("degree", "rotation of the tracked UAV's EKF shape against the "
+                                     "true shape"),
+    "shape_error_after_rotation_m": ("m", "RMS shape error of the tracked UAV's EKF after "
+                                          "the best rotation"),
+    "pf_sigma_x_m": ("m", "standard deviation of the particle cloud's x (east) position of "
+                          "the UAV's own filter at its filter time"),
+    "pf_sigma_y_m": ("m", "standard deviation of the particle cloud's y (north) position of "
+                          "the UAV's own filter at its filter time"),
+    "pf_cov_xy_m2": ("m2", "x-y covariance of the particle cloud's position of the UAV's own "
+                           "filter at its filter time"),
+    "pf_nees": ("1", "normalized estimation error squared of the particle filter's position "
+                     "output at its filter time, e^T P^-1 e with P the cloud's covariance "
+                     "(2 dof: 2 on average when consistent)"),
+    "crl_relative_sigma_m": ("m", "sigma (DRMS) of the UAV's position relative to the "
+                                  "tracked UAV in the tracked UAV's EKF"),
+}
+
 
 def timeseries_dataset(record: TrialRecord) -> xr.Dataset:
-    """Truth, odometry, sensor readings and estimates per UAV and step as an xarray Dataset."""
+    """Truth, odometry, sensor readings, estimates and the filters' covariances per UAV and
+    step as an xarray Dataset, every variable and coordinate with CF ``units`` and
+    ``long_name`` (:data:`ATTRIBUTES`); :meth:`coopnav.simulation.TrialRecord.to_xarray`
+    gives the same."""
     time = record.time_s
     uav = np.arange(record.truth.shape[1])
     odometry_pad = np.full((1, uav.size), np.nan)
@@ -74,6 +123,9 @@ def timeseries_dataset(record: TrialRecord) -> xr.Dataset:
         data["crl_x_m"] = (("radio_time", "uav"), record.crl_xy_m[..., 0])
         data["crl_y_m"] = (("radio_time", "uav"), record.crl_xy_m[..., 1])
         data["ess"] = (("radio_time", "uav"), record.ess.astype(np.float32))
+        for name in ("pf_sigma_x_m", "pf_sigma_y_m", "pf_cov_xy_m2", "crl_relative_sigma_m"):
+            data[name] = (("radio_time", "uav"), getattr(record, name).astype(np.float32))
+        data["pf_nees"] = (("radio_time", "uav"), record.pf_nees.astype(np.float32))
         rotation, residual = shape_error_series(record)
         data["shape_rotation_deg"] = (("radio_time",), np.degrees(rotation))
         data["shape_error_after_rotation_m"] = (("radio_time",), residual)
@@ -82,12 +134,15 @@ def timeseries_dataset(record: TrialRecord) -> xr.Dataset:
         if values is not None:
             data[name] = (("radio_time", "uav"), values.astype(np.float32),
                           {"units": "nT", "long_name": long_name})
-    coords = {"time": ("time", time, {"units": "s"}), "uav": uav,
-              "radio_time": ("radio_time", record.radio_step_k * record.dt_s, {"units": "s"})}
+    coords = {"time": time, "uav": uav, "radio_time": record.radio_step_k * record.dt_s}
     attrs = {"estimator": record.config.estimator, "schedule": record.schedule.name,
              "seed": -1 if record.seed is None else record.seed,
              "heading_convention": "rad from east, counter-clockwise; x east, y north (m)"}
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    dataset = xr.Dataset(data, coords=coords, attrs=attrs)
+    for key, variable in dataset.variables.items():
+        if str(key) in ATTRIBUTES and "long_name" not in variable.attrs:
+            variable.attrs["units"], variable.attrs["long_name"] = ATTRIBUTES[str(key)]
+    return dataset
 
 
 def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: MagneticMap,
@@ -109,7 +164,8 @@ def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: Magn
         tracks = plots.plot_tracks(
             navigation_map, record.truth[::stride], record.estimate[::stride],
             record.dead_reckoning[::stride],
-            f"true (solid), estimated (dashed), dead reckoning (dotted); {label}")
+            f"Tracks of the {record.config.scenario.n_uavs} UAVs over the magnetic anomaly "
+            f"map, zoomed on the group; {label}")
         written.append(plots.save_figure(tracks, out_dir / "tracks.png"))
         tracked = record.config.scenario.tracked_uav
         errors = {
@@ -123,11 +179,14 @@ def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: Magn
         if record.crlb_sigma_m is not None:
             errors[f"UAV {tracked} accuracy bound (PCRB, DRMS)"] = \
                 record.crlb_sigma_m[::stride, tracked]
-        figure = plots.plot_errors(record.time_s[::stride], errors, f"position error; {label}")
+        figure = plots.plot_errors(
+            record.time_s[::stride], errors,
+            f"UAV {tracked}'s position error against time since GNSS loss (log scale); {label}")
         written.append(plots.save_figure(figure, out_dir / "error.png"))
         if record.config.scenario.n_uavs > 1:
-            figure = plots.plot_distance_errors(*distance_error_series(record),
-                                                f"inter-UAV distance error; {label}")
+            figure = plots.plot_distance_errors(
+                *distance_error_series(record),
+                f"error of the inter-UAV distances in UAV {tracked}'s EKF against time; {label}")
             written.append(plots.save_figure(figure, out_dir / "distance_error.png"))
         offsets = offset_series(record)
         radio_steps = record.radio_step_k.size
@@ -143,7 +202,9 @@ def write_run(record: TrialRecord, summary: dict[str, Any], navigation_map: Magn
         if record.snapshots:
             figure = plots.plot_particle_snapshots(
                 navigation_map, _spread(record.snapshots), tracked,
-                f"particle cloud of UAV {tracked}; {label}")
+                f"UAV {tracked}'s particle cloud (at its filter time) and its true and "
+                f"estimated position at {min(len(record.snapshots), plots.SNAPSHOT_PANELS)} "
+                f"times; {label}")
             written.append(plots.save_figure(figure, out_dir / "particles.png"))
     if record.config.output.animate and record.snapshots:
         written.append(plots.animate_flight(navigation_map, record.snapshots,

@@ -6,6 +6,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +23,9 @@ from coopnav.seeding import stream
 from coopnav.sensors import SensorFaults, SensorModel, measure_magnetic, measure_ranges
 from coopnav.vehicles import ReferenceLanes, advance, make_lanes, steering, yaw_rate
 from coopnav.world import World, build_world, lane_frame
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 #: Odometry steps between progress callbacks (a minute of flight at 10 Hz).
 PROGRESS_EVERY = 600
@@ -55,6 +59,10 @@ class TrialRecord:
     UAV's position ``(R, N, 2)`` at its filter time, and the particle filters' effective
     sample size (NaN where no filter runs), the count of ranges that reached the tracked
     UAV's EKF, and of those its innovation gate rejected (``filter.range_gate_probability``);
+    ``(R, N)`` each particle filter's covariance of its own UAV's position at its filter time
+    (``pf_sigma_x_m``, ``pf_sigma_y_m``, m; ``pf_cov_xy_m2``, m^2; NaN where no filter runs)
+    and the tracked UAV's EKF's sigma (DRMS, m) of each UAV's position relative to the
+    tracked UAV (``crl_relative_sigma_m``); :attr:`pf_nees` their consistency;
     with ``filter.offsets = estimated``, ``(R, N)`` the tracked UAV's filter's estimate of each
     UAV's magnetometer offset and its sigma (``offset_nt``, ``offset_sigma_nt``), of the map
     part likewise (``map_offset_*``, NaN without map states), and the true magnetometer offset
@@ -93,6 +101,10 @@ class TrialRecord:
     ranges_used: NDArray[np.int64]
     rejected_ranges: NDArray[np.int64]
     lost_at_s: NDArray[np.float64]
+    pf_sigma_x_m: NDArray[np.float64]
+    pf_sigma_y_m: NDArray[np.float64]
+    pf_cov_xy_m2: NDArray[np.float64]
+    crl_relative_sigma_m: NDArray[np.float64]
     ranges_by_pair: NDArray[np.int64] | None = None
     offset_nt: NDArray[np.float64] | None = None
     offset_sigma_nt: NDArray[np.float64] | None = None
@@ -109,6 +121,40 @@ class TrialRecord:
     def time_s(self) -> NDArray[np.float64]:
         """Time since GNSS loss of every step, s."""
         return np.arange(self.truth.shape[0], dtype=np.float64) * self.dt_s
+
+    @property
+    def pf_nees(self) -> NDArray[np.float64]:
+        """``(R, N)`` normalized estimation error squared of each particle filter's position
+        output against the truth at its filter time, ``e^T P^-1 e`` with ``P`` the cloud's
+        covariance (2 degrees of freedom: 2 on average for a consistent filter); NaN where no
+        filter runs or ``P`` is singular."""
+        steps = self.filter_radio_step
+        k = np.where(steps >= 0, self.radio_step_k[np.maximum(steps, 0)], 0)
+        truth = np.take_along_axis(self.truth[..., :2], k[..., None], axis=0)
+        e = self.filter_estimate[..., :2] - truth
+        sxx, syy, sxy = self.pf_sigma_x_m**2, self.pf_sigma_y_m**2, self.pf_cov_xy_m2
+        determinant = sxx * syy - sxy**2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nees = (syy * e[..., 0]**2 - 2.0 * sxy * e[..., 0] * e[..., 1]
+                    + sxx * e[..., 1]**2) / determinant
+        return np.where(determinant > 0.0, nees, np.nan)
+
+    def to_xarray(self) -> xr.Dataset:
+        """The trial as an xarray Dataset: truth, odometry, readings, estimates, errors and
+        the filters' diagnostics per UAV and step, every variable with CF ``units`` and
+        ``long_name``; the same Dataset as :func:`coopnav.results.timeseries_dataset` (the
+        ``timeseries.nc`` of a run).
+
+        Returns
+        -------
+        xarray.Dataset
+            Dimensions ``time`` (odometry steps ``K + 1``, s since GNSS loss), ``radio_time``
+            (radio steps ``R``, s) and ``uav`` (``N``).
+        """
+        # coopnav.results imports this module: imported here, not at the top.
+        from coopnav.results import timeseries_dataset
+
+        return timeseries_dataset(self)
 
 
 def make_estimator(config: Config, initial_poses: NDArray[np.float64], world: World,
@@ -359,5 +405,8 @@ def _empty_record(config: Config, seed: int | np.random.SeedSequence, schedule: 
         crl_xy_m=np.full((n_radio, n, 2), np.nan), ess=np.full((n_radio, n), np.nan),
         ranges_used=np.zeros(n_radio, dtype=np.int64),
         rejected_ranges=np.zeros(n_radio, dtype=np.int64), lost_at_s=np.full(n, np.inf),
+        pf_sigma_x_m=np.full((n_radio, n), np.nan), pf_sigma_y_m=np.full((n_radio, n), np.nan),
+        pf_cov_xy_m2=np.full((n_radio, n), np.nan),
+        crl_relative_sigma_m=np.full((n_radio, n), np.nan),
         sensors=sensors,
     )

@@ -215,13 +215,19 @@ class CooperativeEstimator:
 
     def diagnostics(self) -> dict[str, NDArray[np.float64] | NDArray[np.int64]]:
         """Filter outputs at filter time and their steps, the tracked UAV's CRL estimate of
-        every UAV's position (at the tracked UAV's filter step), the ESS, the ranges the
-        tracked UAV's EKF has used and rejected so far, and with estimated offsets its
-        particle filter's estimate of every UAV's offsets (:meth:`offsets`)."""
+        every UAV's position (at the tracked UAV's filter step) and its sigma relative to the
+        tracked UAV (:meth:`crl_relative_sigma`), the ESS, each particle filter's position
+        covariance (:meth:`cloud_covariance`), the ranges the tracked UAV's EKF has used and
+        rejected so far, and with estimated offsets its particle filter's estimate of every
+        UAV's offsets (:meth:`offsets`)."""
         t = self.tracked
+        cloud = self.cloud_covariance()
         out: dict[str, NDArray[np.float64] | NDArray[np.int64]] = {
                "filter_estimate": self.filter_poses, "filter_radio_step": self.filter_steps,
                "crl_xy_m": self._ekf[t].poses[:, :2], "ess": self.ess(),
+               "crl_relative_sigma_m": self.crl_relative_sigma(),
+               "pf_sigma_x_m": np.sqrt(cloud[:, 0, 0]), "pf_sigma_y_m": np.sqrt(cloud[:, 1, 1]),
+               "pf_cov_xy_m2": cloud[:, 0, 1],
                "ranges_used": np.array(self._ranges_used.sum(), dtype=np.int64),
                "rejected_ranges": np.array(self._ekf[t].rejected_ranges, dtype=np.int64)}
         offsets = self.offsets()
@@ -246,6 +252,30 @@ class CooperativeEstimator:
         return {"offset_nt": mean[:n], "offset_sigma_nt": sigma[:n],
                 "map_offset_nt": mean[maps] if with_map else nan,
                 "map_offset_sigma_nt": sigma[maps] if with_map else nan}
+
+    def cloud_covariance(self) -> NDArray[np.float64]:
+        """``(N, 2, 2)``: each particle filter's weighted covariance of its own UAV's x, y
+        (m^2) at its filter time; NaN where no filter runs (a lost UAV's included)."""
+        out = np.full((self.n, 2, 2), np.nan)
+        for i, pf in self._pf.items():
+            if not self._down[i]:
+                out[i] = pf.covariance()[:2, :2]
+        return out
+
+    def crl_relative_sigma(self) -> NDArray[np.float64]:
+        """``(N,)``: sigma (DRMS, m) of each UAV's position relative to the tracked UAV in the
+        tracked UAV's EKF, ``sqrt(tr cov(p_i - p_t))`` from its covariance P (zero for the
+        tracked UAV, NaN for UAVs dropped from that EKF)."""
+        ekf = self._ekf[self.tracked]
+        m = ekf.members.size
+        blocks = ekf.P.reshape(m, 3, m, 3)[:, :2, :, :2]
+        own = np.einsum("iaia->i", blocks)
+        out = np.full(self.n, np.nan)
+        row = np.flatnonzero(ekf.members == self.tracked)
+        if row.size:
+            variance = own + own[row[0]] - 2.0 * np.einsum("iaa->i", blocks[:, :, row[0], :])
+            out[ekf.members] = np.sqrt(np.maximum(variance, 0.0))
+        return out
 
     def ranges_by_pair(self) -> NDArray[np.int64] | None:
         """``(N, N)``: the ranges of each pair (i < j, upper triangle) that reached the tracked

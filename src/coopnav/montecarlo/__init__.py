@@ -1,6 +1,7 @@
 """Monte Carlo batches: trial seeds, local and Dask backends, a resumable result store."""
 
 from coopnav.montecarlo._backends import Backend, worker_session
+from coopnav.montecarlo._dataset import load_dataset
 from coopnav.montecarlo._engine import BatchProgress, BatchResult, run_batch, trial_seeds
 from coopnav.montecarlo._store import TrialStore
 from coopnav.montecarlo._summary import summarize_table
@@ -12,6 +13,7 @@ __all__ = [
     "BatchResult",
     "TrialStore",
     "config_sha256",
+    "load_dataset",
     "run_batch",
     "summarize_table",
     "trial_seeds",
