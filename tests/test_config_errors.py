@@ -98,7 +98,7 @@ def test_a_file_and_a_preset_together_are_refused(tmp_path):
         resolve_config(path, "demo")
     text = one_line(err)
     assert "--config" in text and "--preset" in text and "use one" in text
-    assert "put the preset's values in the file" in text
+    assert "put the preset's values in the file (demo: scenario.n_uavs = 4, " in text
 
 
 def test_building_a_config_with_a_bad_value_raises_coopnavs_error():
@@ -141,3 +141,12 @@ def test_maps_print_short_naming_source_and_shape():
     small = MagneticMap(holes, np.arange(4.0) * 50, np.arange(3.0) * 50, 100.0, source="f.gxf")
     assert repr(small) == ("MagneticMap(source='f.gxf', shape=(3, 4), spacing_m=(50, 50), "
                            "extent_km=(0.15 x 0.1), altitude_m=100, nan_fraction=0.167)")
+
+
+def test_a_multi_line_array_is_no_table_header(tmp_path):
+    path = tmp_path / "F.toml"
+    path.write_text('[comms]  # the radio\nschedule = "custom"\nmatchings = [\n'
+                    '  [[0, 1], [2, 3]],\n  [[1, 2]]\n]\nloss_probability = 2\n')
+    with pytest.raises(CoopnavError) as err:
+        resolve_config(path)
+    assert one_line(err).startswith(f"{path} line 7: comms.loss_probability: ")

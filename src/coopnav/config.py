@@ -558,18 +558,19 @@ def resolve_config(
     Raises
     ------
     CoopnavError
-        One line naming the source (the file and line, or ``--set KEY``), the key and the
+        One line naming the source (the file and line, or ``--set``), the key and the
         problem; also when both a file and a preset are given.
     """
+    if preset is not None and preset not in PRESETS:
+        raise CoopnavError(f"--preset {preset!r} unknown; presets: {', '.join(PRESETS)}")
     if path is not None and preset is not None:
+        values = ", ".join(f"{key} = {value!r}" for key, value in _leaves(PRESETS[preset]).items())
         raise CoopnavError(
             f"--config {path} and --preset {preset} both given: use one, or put the preset's "
-            f"values in the file (coopnav config show --preset {preset} prints them)")
+            f"values in the file ({preset}: {values or 'the defaults'})")
     data: dict[str, Any] = {}
     key_lines: dict[str, int] = {}
     if preset is not None:
-        if preset not in PRESETS:
-            raise CoopnavError(f"--preset {preset!r} unknown; presets: {', '.join(PRESETS)}")
         data = _merged(data, PRESETS[preset])
     if path is not None:
         text = _config_text(Path(path))
@@ -626,7 +627,9 @@ def _parse_config(path: Path, text: str) -> dict[str, Any]:
     return data
 
 
-_TOML_TABLE = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]")
+#: A table header, ``[a.b]`` or ``[[a.b]]``, alone on its line (a line of a multi-line array
+#: such as ``[[0, 1], [2, 3]],`` is none), and a ``key =`` line.
+_TOML_TABLE = re.compile(r"^\s*(\[\[?)\s*([\w\-\"'. ]+?)\s*\]\]?\s*(#.*)?$")
 _TOML_KEY = re.compile(r"^\s*([\w\-\"'. ]+?)\s*=")
 
 
