@@ -96,3 +96,18 @@ def test_a_file_altitude_and_another_grid_altitude_are_refused(kansas_dir):
     with pytest.raises(CoopnavError, match=r"remove map\.grid_altitude_m"):
         load_navigation_map(config.map)
     assert map_notes(resolve_config(), load_navigation_map(resolve_config().map)) == []
+
+
+def test_a_truth_file_without_altitude_takes_the_grid_altitude(survey_gxf):
+    from coopnav.world import build_world
+
+    truth = [f"map.path='{survey_gxf}'", "map.truth.kind='file'",
+             f"map.truth.path='{survey_gxf}'"]
+    config = resolve_config(None, None, [*FLIGHT, *truth, "map.grid_altitude_m=305"])
+    navigation_map = load_navigation_map(config.map)
+    world = build_world(config, navigation_map, np.random.default_rng(0))
+    assert world.truth.altitude_m == 305 and world.truth.nan_fraction > 0.4
+    bare = config.model_copy(update={"map": config.map.model_copy(
+        update={"grid_altitude_m": None})})
+    with pytest.raises(CoopnavError, match=r"map\.truth\.path .*set map\.grid_altitude_m"):
+        build_world(bare, navigation_map, np.random.default_rng(0))

@@ -237,7 +237,8 @@ class MapConfig(Section):
         2000.0, gt=0, description="correlation length of the navigation map's error, m")
     grid_altitude_m: float | None = Field(
         None, ge=0, le=1e5, description="altitude above ground the map file's grid was made "
-        "at, m, for a file that gives none (GXF, GeoTIFF, XYZ); none: the file's own")
+        "at, m, for a file that gives none (GXF, GeoTIFF, XYZ; a truth file too); none: the "
+        "file's own")
     fill: bool = Field(
         False, description="fill the map's NaN holes before flying (MagneticMap.fill_nan); "
         "false: fly them as they are, a reading over a hole carries no information")

@@ -10,7 +10,7 @@ from scipy import ndimage
 
 from coopnav.config import Config, MapConfig
 from coopnav.errors import CoopnavError
-from coopnav.maps import MagneticMap, SourceGrid, default_map, load_map, read_grid
+from coopnav.maps import MagneticMap, SourceGrid, default_map, read_grid
 from coopnav.vehicles import max_along_track_m
 
 #: Room kept between the outermost lanes and the map's north and south edges, m.
@@ -115,7 +115,13 @@ def build_world(config: Config, navigation: MagneticMap, rng: np.random.Generato
         truth = navigation
     elif truth_config.kind == "file":
         assert truth_config.path is not None
-        truth = load_map(truth_config.path, projection=config.map.projection)
+        grid = read_grid(truth_config.path)
+        if grid.altitude_m is None and config.map.grid_altitude_m is None:
+            raise CoopnavError(
+                f"map.truth.path {truth_config.path}: the file gives no grid altitude; set "
+                "map.grid_altitude_m (used for a map file that gives none)")
+        truth = grid.to_map(projection=config.map.projection, altitude_m=grid.altitude_m
+                            if grid.altitude_m is not None else config.map.grid_altitude_m)
         if config.map.fill:
             truth = truth.fill_nan()
     else:
