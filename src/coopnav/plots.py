@@ -36,7 +36,7 @@ CLOUD_MIN_HALF_WIDTH_M = 50.0
 #: TRACK_MARGIN_M; its height at least TRACK_MIN_ASPECT of its width (room for the inset).
 TRACK_MARGIN_FRACTION = 0.08
 TRACK_MARGIN_M = 300.0
-TRACK_MIN_ASPECT = 0.55
+TRACK_MIN_ASPECT = 0.35
 #: Width and height of the whole-map inset, as fractions of the tracks axes.
 INSET_FRACTION = 0.3
 #: Most UAVs named one by one in a legend; a larger group's colours get one entry.

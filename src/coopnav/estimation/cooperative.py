@@ -259,7 +259,13 @@ class CooperativeEstimator:
         out = np.full((self.n, 2, 2), np.nan)
         for i, pf in self._pf.items():
             if not self._down[i]:
-                out[i] = pf.covariance()[:2, :2]
+                # The x, y block alone: the full covariance wraps the angles too, eight times
+                # the cost (some 15 % of a per-vehicle trial at 10 000 particles).
+                xy, w = pf.particles, pf.weights
+                mean = pf.estimate()
+                dx, dy = xy[:, 0] - mean[0], xy[:, 1] - mean[1]
+                w_dx = w * dx
+                out[i] = [[w_dx @ dx, w_dx @ dy], [w_dx @ dy, (w * dy) @ dy]]
         return out
 
     def crl_relative_sigma(self) -> NDArray[np.float64]:
