@@ -6,17 +6,17 @@ import functools
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
 
 import typer
 
 from coopnav import _environment
+from coopnav._cli_progress import Interruption, interruptible, progress_display
 from coopnav.errors import CoopnavError
 
 if TYPE_CHECKING:
-    from rich.progress import Progress
-
-    from coopnav.montecarlo import Backend
+    from coopnav.montecarlo import Backend, BatchResult
+    from coopnav.provenance import Invocation
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_show_locals=False,
                   help="Cooperative navigation of UAV groups without GNSS.")
@@ -25,14 +25,27 @@ map_app = typer.Typer(no_args_is_help=True, help="Magnetic anomaly maps: inspect
 app.add_typer(map_app, name="map")
 
 _state = {"debug": False}
+#: The installed distribution, whose version ``coopnav --version`` prints.
+DISTRIBUTION = "coopnav"
 #: Frames of ``coopnav run --animate``.
 ANIMATION_FRAMES = 60
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"coopnav {version(DISTRIBUTION)}")
+        raise typer.Exit()
+
+
 @app.callback()
 def _main(
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks of user errors.")] = False,
+    _version: Annotated[bool, typer.Option(
+        "--version", callback=_print_version, is_eager=True,
+        help="Print the installed version and exit.")] = False,
 ) -> None:
     # Before any command imports numba; its Monte Carlo workers inherit the settings.
     _environment.apply()
@@ -93,8 +106,6 @@ def run(
 
     With no arguments: a short demonstration (4 UAVs, 5 minutes) on the synthetic map.
     """
-    from rich.progress import Progress
-
     from coopnav.config import resolve_config
     from coopnav.metrics import summarize
     from coopnav.montecarlo._engine import MAX_SEED
@@ -115,8 +126,8 @@ def run(
                      f"output.particle_snapshots={ANIMATION_FRAMES}"]
     config = resolve_config(config_file, preset, overrides)
     navigation_map = load_navigation_map(config.map)
-    with Progress(transient=True) as bar:
-        task = bar.add_task("flying", total=None)
+    with progress_display() as bar:
+        task = bar.add_task("flying (steps)", total=None)
         record = run_trial(config, seed, navigation_map,
                            progress=lambda k, n: bar.update(task, completed=k, total=n))
     summary = summarize(record)
@@ -125,6 +136,10 @@ def run(
     shown = {k: v for k, v in summary.items() if k not in ("config", "error_reported_at")}
     _print_table(shown)
     typer.echo(f"outputs in {out}/: {', '.join(p.name for p in written)}")
+
+
+def _show_steps(bar: Any, task: Any, k: int, n: int) -> None:
+    bar.update(task, completed=k, total=n)
 
 
 @app.command("bound")
@@ -160,8 +175,6 @@ def bound(
     (4 UAVs, 5 minutes) on the synthetic map.
     """
     import numpy as np
-    from rich.console import Console
-    from rich.progress import Progress
 
     from coopnav.bounds import FLIGHT_BOUND_KEYS, flight_bound
     from coopnav.config import resolve_config
@@ -177,12 +190,13 @@ def bound(
     config = resolve_config(config_file, preset, overrides)
     navigation_map = load_navigation_map(config.map)
     summaries = []
-    with Progress(console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task("flying", total=None)
+    with progress_display() as bar:
         for i, child in enumerate(trial_seeds(seed, trials)):
-            bar.update(task, description=f"flying {i + 1}/{trials}")
+            # A task per flight: its time left is that of the flight.
+            task = bar.add_task(f"flying {i + 1}/{trials}", total=None)
             flown = flight_bound(config, child, navigation_map,
-                                 progress=lambda k, n: bar.update(task, completed=k, total=n))
+                                 progress=functools.partial(_show_steps, bar, task))
+            bar.update(task, visible=False)
             summaries.append(flown.summary())
     shown: dict[str, Any] = {"trials": trials, "seed": seed,
                              "n_uavs": summaries[0]["n_uavs"],
@@ -216,19 +230,38 @@ def _backend(workers: int | None, scheduler: str | None, cluster: str | None) ->
     return Backend(workers=workers, scheduler=scheduler, local_cluster=cluster == "local")
 
 
-def _trials_bar() -> Progress:
-    """A progress bar of trials: done of total, failures, time left."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeRemainingColumn,
-    )
+def _batch_line(result: BatchResult, trials: int) -> str:
+    """What ``coopnav mc`` did and what its folder holds, in numbers that add up."""
+    summary = result.summary
+    held = (f"{summary['trials_done']} done, {summary['trials_failed']} failed in "
+            f"{result.folder}/")
+    beyond = result.on_disk - trials
+    if beyond <= 0:
+        return f"{result.ran} trials run, {result.skipped} on disk already; {held}"
+    if result.ran == 0:
+        return (f"{result.on_disk} trials on disk, {trials} asked: nothing to run; the folder's "
+                f"summary covers {result.on_disk}: {held}")
+    return (f"{result.ran} trials run, {result.skipped} on disk already, of {trials} asked; the "
+            f"folder's summary covers all {result.on_disk} on disk: {held}")
 
-    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TextColumn("{task.fields[failed]} failed"), TimeRemainingColumn(),
-                    transient=True)
+
+def _stopped(invocation: Invocation, caught: Interruption, folders: list[Path],
+             result: BatchResult | None, **extra: Any) -> NoReturn:
+    """Report a batch stopped by a signal in one line on stderr: what is saved and the
+    command that resumes; add the interruption to the folders' history; exit 128 + signal."""
+    for folder in folders:
+        if folder.is_dir():
+            invocation.record(folder, interrupted=caught.name, **extra)
+    if result is None:
+        saved = "no batch was under way; what is on disk stays"
+    else:
+        summary = result.summary
+        saved = (f"{result.on_disk} trials on disk in {result.folder}/ ({summary['trials_done']}"
+                 f" done, {summary['trials_failed']} failed, {result.ran} of them flown now); "
+                 "trials.parquet and summary.json cover them")
+    typer.echo(f"coopnav: stopped by {caught.name}: {saved}; resume with: "
+               f"{invocation.command}", err=True)
+    raise typer.Exit(caught.exit_code)
 
 
 @app.command("mc")
@@ -260,25 +293,41 @@ def mc(
 
     from coopnav.config import resolve_config
     from coopnav.montecarlo import BatchProgress, run_batch, worker_session
+    from coopnav.montecarlo._engine import BatchInterrupted
     from coopnav.provenance import Invocation
 
     invocation = Invocation()
     if preset is None and config_file is None:
         preset = "demo"
     config = resolve_config(config_file, preset, overrides)
-    # The scheduler is reached before the batch folder is made: a bad address leaves nothing.
-    with worker_session(_backend(workers, scheduler, cluster)) as backend, _trials_bar() as bar:
-        task = bar.add_task(f"trials ({backend.describe()})", total=trials, failed=0)
+    chosen = _backend(workers, scheduler, cluster)
+    with interruptible() as caught:
+        try:
+            # The scheduler is reached before the batch folder is made: a bad address leaves
+            # nothing.
+            with worker_session(chosen) as backend, progress_display(trials=True) as bar:
+                tasks: list[Any] = []
 
-        def show(state: BatchProgress) -> None:
-            bar.update(task, completed=state.done, failed=state.failed)
+                def show(state: BatchProgress) -> None:
+                    # Added at the first call, with the trials on disk already: the time
+                    # left is that of the trials still to fly.
+                    if not tasks:
+                        tasks.append(bar.add_task(f"trials ({backend.describe()})",
+                                                  total=trials, completed=state.done,
+                                                  failed=state.failed))
+                    bar.update(tasks[0], completed=state.done, failed=state.failed)
 
-        result = run_batch(config, trials, out, seed, backend, progress=show,
-                           timeseries=timeseries)
+                result = run_batch(config, trials, out, seed, backend, progress=show,
+                                   timeseries=timeseries)
+        except BatchInterrupted as stop:
+            _stopped(invocation, caught, [out], stop.result, trials=trials, ran=stop.result.ran,
+                     backend=chosen.describe())
+        except KeyboardInterrupt:
+            _stopped(invocation, caught, [out], None, trials=trials, ran=0,
+                     backend=chosen.describe())
     invocation.record(out, trials=trials, ran=result.ran, backend=backend.describe())
     summary = result.summary
-    typer.echo(f"{result.ran} trials run, {result.skipped} on disk already; "
-               f"{summary['trials_done']} done, {summary['trials_failed']} failed in {out}/")
+    typer.echo(_batch_line(result, trials))
     _print_table({name: stats["mean"] for name, stats in summary["metrics"].items()
                   if stats["mean"] is not None})
     if summary["trials_failed"]:
@@ -318,7 +367,8 @@ def reproduce(
     """
 
     from coopnav.experiments import ALL, STUDIES, get_study, run_study
-    from coopnav.montecarlo import BatchProgress
+    from coopnav.montecarlo import BatchProgress, worker_session
+    from coopnav.montecarlo._engine import BatchInterrupted
     from coopnav.provenance import Invocation
 
     invocation = Invocation()
@@ -337,33 +387,47 @@ def reproduce(
         raise CoopnavError("--out DIR is required")
     if out.exists() and not out.is_dir():
         raise CoopnavError(f"--out {out}: exists and is not a folder")
-    from coopnav.montecarlo import worker_session
-
+    chosen = _backend(workers, scheduler, cluster)
     ran = 0
     tasks: dict[tuple[str, str], Any] = {}
-    with _trials_bar() as bar, worker_session(_backend(workers, scheduler, cluster)) as backend:
-        for study in studies:
+    # The folders an interruption is recorded in: the study's, and with 'all' the top one.
+    folders = [out] if name == ALL else []
+    with interruptible() as caught:
+        try:
+            with progress_display(trials=True) as bar, worker_session(chosen) as backend:
+                for study in studies:
 
-            def show(label: str, state: BatchProgress, study_name: str = study.name) -> None:
-                key = (study_name, label)
-                if key not in tasks:
-                    tasks[key] = bar.add_task(f"{study_name} {label} ({backend.describe()})",
-                                              total=state.total, failed=0)
-                bar.update(tasks[key], completed=state.done, failed=state.failed)
+                    def show(label: str, state: BatchProgress,
+                             study_name: str = study.name) -> None:
+                        key = (study_name, label)
+                        if key not in tasks:
+                            tasks[key] = bar.add_task(
+                                f"{study_name} {label} ({backend.describe()})",
+                                total=state.total, completed=state.done,
+                                failed=state.failed)
+                        bar.update(tasks[key], completed=state.done, failed=state.failed)
 
-            folder = out / study.name if name == ALL else out
-            result = run_study(study, trials, folder, seed, backend, duration_s=duration,
-                               particles=particles, progress=show, overrides=overrides or (),
-                               cases=cases or None)
-            ran += result.ran
-            done = sum(s["trials_done"] for s in result.summaries.values())
-            failed = sum(s["trials_failed"] for s in result.summaries.values())
-            typer.echo(f"{study.name}: {len(result.batches)} cases, {result.ran} trials run; "
-                       f"{done} done, {failed} failed in {folder}/")
-            for path in result.written:
-                typer.echo(f"wrote {path}")
-            invocation.record(folder, trials=trials, ran=result.ran,
-                              backend=backend.describe())
+                    folder = out / study.name if name == ALL else out
+                    folders.insert(0, folder)
+                    result = run_study(study, trials, folder, seed, backend,
+                                       duration_s=duration, particles=particles, progress=show,
+                                       overrides=overrides or (), cases=cases or None)
+                    ran += result.ran
+                    done = sum(s["trials_done"] for s in result.summaries.values())
+                    failed = sum(s["trials_failed"] for s in result.summaries.values())
+                    typer.echo(f"{study.name}: {len(result.batches)} cases, {result.ran} trials "
+                               f"run; {done} done, {failed} failed in {folder}/")
+                    for path in result.written:
+                        typer.echo(f"wrote {path}")
+                    invocation.record(folder, trials=trials, ran=result.ran,
+                                      backend=backend.describe())
+                    folders.pop(0)
+        except BatchInterrupted as stop:
+            _stopped(invocation, caught, folders, stop.result, trials=trials,
+                     backend=chosen.describe(), case=str(stop.result.folder))
+        except KeyboardInterrupt:
+            _stopped(invocation, caught, folders, None, trials=trials,
+                     backend=chosen.describe())
     if name == ALL:
         invocation.record(out, trials=trials, ran=ran, backend=backend.describe())
 
@@ -428,11 +492,17 @@ def map_info(
     (_print_json if as_json else _print_table)(stats)
 
 
+#: File name of ``coopnav map show`` (in the folder that --out names, or here).
+MAP_PNG = "map.png"
+
+
 @map_app.command("show")
 @user_errors
 def map_show(
     path: PathArg = None,
-    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")] = Path("map.png"),
+    out: Annotated[Path, typer.Option(
+        "--out", help="PNG file to write, or a folder to write map.png into.")] = Path(
+        MAP_PNG),
     file_format: FormatOpt = None,
     altitude_m: AltitudeOpt = None,
 ) -> None:
@@ -440,7 +510,7 @@ def map_show(
     from coopnav.maps import default_map, load_map
     from coopnav.plots import plot_map, save_figure
 
-    out = _output_path(out, (".png",))
+    out = _output_path(out / MAP_PNG if out.is_dir() else out, (".png",))
     magnetic_map = default_map() if path is None else load_map(path, file_format,
                                                                altitude_m=altitude_m)
     save_figure(plot_map(magnetic_map), out)
@@ -637,3 +707,49 @@ def comms_table(
         save_figure(plot_comms_rounds(rows), out)
         if not as_json:
             typer.echo(f"wrote {out}")
+
+
+config_app = typer.Typer(no_args_is_help=True, help="Scenario configs: the resolved keys, "
+                         "the schema.")
+app.add_typer(config_app, name="config")
+
+#: Columns of ``coopnav config show``.
+CONFIG_COLUMNS = ("key", "value", "default", "unit", "description")
+
+
+@config_app.command("show")
+@user_errors
+def config_show(
+    config_file: Annotated[Path | None, typer.Option(
+        "--config", help="Scenario file (.toml, .yaml).")] = None,
+    preset: Annotated[str | None, typer.Option(
+        help="Named baseline: paper, demo (the default without --config).")] = None,
+    overrides: Annotated[list[str] | None, typer.Option(
+        "--set", help="KEY=VALUE override (TOML value), repeatable.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON: a list of rows.")]
+    = False,
+) -> None:
+    """The config that coopnav run would fly with these options: every key (dotted), its
+    value, the model's default, its unit and what it means."""
+    from coopnav._config_table import config_rows, shown
+    from coopnav.config import resolve_config
+
+    if preset is None and config_file is None:
+        preset = "demo"
+    rows = config_rows(resolve_config(config_file, preset, overrides))
+    if as_json:
+        typer.echo(json.dumps(rows, indent=2))
+        return
+    cells = [[shown(row[column]) for column in CONFIG_COLUMNS] for row in rows]
+    widths = [max(len(title), *(len(c[i]) for c in cells))
+              for i, title in enumerate(CONFIG_COLUMNS)]
+    for line in [list(CONFIG_COLUMNS), *cells]:
+        typer.echo("  ".join(f"{c:<{w}}" for c, w in zip(line, widths, strict=True)).rstrip())
+
+
+@config_app.command("schema")
+def config_schema() -> None:
+    """The JSON schema of a config file (types, bounds, defaults, descriptions)."""
+    from coopnav.config import Config
+
+    typer.echo(json.dumps(Config.model_json_schema(), indent=2))

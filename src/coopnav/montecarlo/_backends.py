@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
+import threading
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
@@ -70,7 +72,8 @@ def run_tasks(tasks: Sequence[TrialTask], backend: Backend) -> Iterator[dict[str
 
 def _pool_rows(tasks: Sequence[TrialTask], backend: Backend) -> Iterator[dict[str, Any]]:
     with worker_session(backend, len(tasks)) as session:
-        futures = [session.pool.submit(run_trial_row, task) for task in tasks]
+        with _children_ignore_interrupts():
+            futures = [session.pool.submit(run_trial_row, task) for task in tasks]
         for future in as_completed(futures):
             yield future.result()
 
@@ -81,6 +84,34 @@ def _open_pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers,
                                mp_context=multiprocessing.get_context("spawn"),
                                initializer=_environment.start_worker)
+
+
+@contextmanager
+def _children_ignore_interrupts() -> Iterator[None]:
+    """Processes started inside (the pool starts its workers as tasks are submitted) inherit
+    a blocked SIGINT: a Ctrl-C at a terminal, sent to the whole process group, reaches only
+    the batch's own process, which stops the batch cleanly and then the workers. A SIGINT
+    that comes meanwhile is delivered on the way out."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop the pool's workers now, the trials they fly abandoned (a rerun flies them)."""
+    # The executor's own shutdown waits for the running trials; it has no public way to stop
+    # its workers before Python 3.14 (terminate_workers).
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join()
+    pool.shutdown(cancel_futures=True)
 
 
 @contextmanager
@@ -114,12 +145,24 @@ def worker_session(backend: Backend, tasks: int | None = None) -> Iterator[Backe
     pool = _open_pool(min(backend.worker_count, tasks or backend.worker_count))
     try:
         yield replace(backend, pool=pool)
+    except KeyboardInterrupt:
+        _stop_pool(pool)
+        raise
     finally:
         pool.shutdown(cancel_futures=True)
 
 
+#: How to install what ``--scheduler`` and ``--cluster`` need (the README's extra).
+DASK_INSTALL = "pip install 'coopnav[dask]'"
+
+
 def _connect(backend: Backend) -> tuple[Any, Any]:
-    from distributed import Client, LocalCluster
+    option = "--scheduler" if backend.scheduler is not None else "--cluster local"
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as err:
+        raise CoopnavError(f"{option} needs Dask's distributed, which is not installed "
+                           f"({err}); install the dask extra: {DASK_INSTALL}") from None
 
     if backend.scheduler is not None:
         _check_address(backend.scheduler)

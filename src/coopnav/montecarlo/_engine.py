@@ -45,6 +45,21 @@ class BatchResult:
     failed: int
     summary: dict[str, Any]
 
+    @property
+    def on_disk(self) -> int:
+        """Trials the folder holds, this call's and any beyond the count asked for."""
+        return int(self.summary["trials_done"] + self.summary["trials_failed"])
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """A batch stopped by an interrupt (Ctrl-C, or a signal turned into one) after its
+    finished trials were consolidated: ``result`` is the batch so far, its table and
+    ``summary.json`` cover every trial on disk."""
+
+    def __init__(self, result: BatchResult) -> None:
+        super().__init__(f"batch in {result.folder} interrupted")
+        self.result = result
+
 
 def trial_seeds(seed: int, trials: int) -> list[np.random.SeedSequence]:
     """Seed of every trial: child ``i`` of ``SeedSequence(seed)``, whatever ``trials`` is."""
@@ -59,7 +74,9 @@ def run_batch(config: Config, trials: int, out: Path, seed: int = 0,
 
     Trials with a part in ``out`` already are skipped, so a rerun resumes a killed batch; the
     table and ``summary.json`` hold every trial in the folder. ``progress`` is called once
-    before the first trial and after each.
+    before the first trial and after each. An interrupt (:class:`KeyboardInterrupt`) stops
+    the batch: the table and ``summary.json`` are rewritten from the parts on disk, and
+    :class:`BatchInterrupted` is raised with the batch so far; a rerun resumes it.
 
     With ``timeseries``, each trial flown in this call also writes its time series as
     ``out/timeseries/trial-NNNNNN.nc``, from the worker that flew it (on a Dask cluster,
@@ -93,14 +110,19 @@ def run_batch(config: Config, trials: int, out: Path, seed: int = 0,
     if progress:
         progress(BatchProgress(done, failed, trials))
     last_written = time.monotonic()
-    for row in run_tasks(tasks, backend):
-        store.write_part(row)
-        done += 1
-        failed += row["error"] is not None
-        if progress:
-            progress(BatchProgress(done, failed, trials))
-        if time.monotonic() - last_written > CONSOLIDATE_EVERY_S:
-            store.consolidate()
-            last_written = time.monotonic()
+    try:
+        for row in run_tasks(tasks, backend):
+            store.write_part(row)
+            done += 1
+            failed += row["error"] is not None
+            if progress:
+                progress(BatchProgress(done, failed, trials))
+            if time.monotonic() - last_written > CONSOLIDATE_EVERY_S:
+                store.consolidate()
+                last_written = time.monotonic()
+    except KeyboardInterrupt as interrupt:
+        skipped = trials - len(tasks)
+        so_far = BatchResult(store.folder, done - skipped, skipped, failed, store.consolidate())
+        raise BatchInterrupted(so_far) from interrupt
     summary = store.consolidate()
     return BatchResult(store.folder, len(tasks), trials - len(tasks), failed, summary)

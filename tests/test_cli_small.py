@@ -1,0 +1,58 @@
+"""Small promises of the command line: ``--version``, the missing Dask extra named in one
+line, ``coopnav mc`` messages whose numbers add up, ``map show`` writing where it says."""
+
+import sys
+from importlib.metadata import version
+
+import pytest
+
+from cli_helpers import assert_user_error, run
+
+#: A short dead-reckoning flight of two UAVs without the bound: a fraction of a second.
+DEAD_RECKONING = ["estimator=dead-reckoning", "scenario.n_uavs=2", "scenario.duration_s=40",
+                  "output.bound=false"]
+
+
+def _mc(out, trials):
+    overrides = [arg for setting in DEAD_RECKONING for arg in ("--set", setting)]
+    result = run("mc", "--trials", trials, "--workers", 1, "--out", out, *overrides)
+    assert result.exit_code == 0, result.output
+    return result.stdout.splitlines()[0]
+
+
+def test_version_is_the_installed_distributions():
+    result = run("--version")
+    assert result.exit_code == 0, result.output
+    assert result.stdout.strip() == f"coopnav {version('coopnav')}"
+
+
+@pytest.mark.parametrize("backend", [["--cluster", "local"],
+                                     ["--scheduler", "tcp://127.0.0.1:8786"]])
+def test_dask_options_without_the_dask_extra_name_it(tmp_path, monkeypatch, backend):
+    # None in sys.modules: the import fails as it does where distributed is not installed.
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    out = tmp_path / "batch"
+    result = run("mc", "--trials", 1, "--out", out, *backend)
+    assert_user_error(result, backend[0], "pip install 'coopnav[dask]'")
+    assert not out.exists()
+
+
+def test_mc_says_what_the_folder_holds_and_what_was_asked(tmp_path):
+    assert _mc(tmp_path, 3) == f"3 trials run, 0 on disk already; 3 done, 0 failed in {tmp_path}/"
+    assert _mc(tmp_path, 2) == (f"3 trials on disk, 2 asked: nothing to run; the folder's "
+                                f"summary covers 3: 3 done, 0 failed in {tmp_path}/")
+    assert _mc(tmp_path, 3) == f"0 trials run, 3 on disk already; 3 done, 0 failed in {tmp_path}/"
+    (tmp_path / "parts" / "trial-000000.parquet").unlink()
+    assert _mc(tmp_path, 1) == (f"1 trials run, 0 on disk already, of 1 asked; the folder's "
+                                f"summary covers all 3 on disk: 3 done, 0 failed in "
+                                f"{tmp_path}/")
+
+
+def test_map_show_writes_where_it_says(tmp_path):
+    result = run("map", "show", "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert result.stdout.startswith(f"wrote {tmp_path / 'map.png'} (")
+    assert (tmp_path / "map.png").read_bytes().startswith(b"\x89PNG")
+    named = tmp_path / "field.png"
+    result = run("map", "show", "--out", named)
+    assert result.stdout.startswith(f"wrote {named} (") and named.is_file()
