@@ -56,3 +56,27 @@ def test_map_show_writes_where_it_says(tmp_path):
     named = tmp_path / "field.png"
     result = run("map", "show", "--out", named)
     assert result.stdout.startswith(f"wrote {named} (") and named.is_file()
+
+
+def test_no_help_shows_a_value_for_a_flag():
+    """A flag takes no value, so no --help may show one (``--animate <bool>`` made users type
+    ``--animate true``, which is refused)."""
+    import typer.main
+
+    from coopnav.cli import app
+
+    # typer carries its own click: its classes are told by what they have, not by isinstance.
+    def commands(group, path):
+        for name, command in group.commands.items():
+            yield [*path, name], command
+            if hasattr(command, "commands"):
+                yield from commands(command, [*path, name])
+
+    root = typer.main.get_command(app)
+    checked = 0
+    for path, command in [([], root), *commands(root, [])]:
+        for param in command.params:
+            if getattr(param, "is_flag", False):
+                assert param.metavar == "", (path, param.name)
+                checked += 1
+    assert checked >= 10

@@ -40,10 +40,16 @@ def _print_version(value: bool) -> None:
         raise typer.Exit()
 
 
+def _flag(*names: str, **options: Any) -> Any:
+    """A boolean option given bare (``--json``): shown in --help without a value, since it
+    takes none."""
+    return typer.Option(*names, metavar="", **options)
+
+
 @app.callback()
 def _main(
-    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks of user errors.")] = False,
-    _version: Annotated[bool, typer.Option(
+    debug: Annotated[bool, _flag("--debug", help="Show tracebacks of user errors.")] = False,
+    _version: Annotated[bool, _flag(
         "--version", callback=_print_version, is_eager=True,
         help="Print the installed version and exit.")] = False,
 ) -> None:
@@ -99,7 +105,7 @@ def run(
     overrides: Annotated[list[str] | None, typer.Option(
         "--set", help="KEY=VALUE override (TOML value), repeatable.")] = None,
     seed: Annotated[int, typer.Option(help="Trial seed.")] = 0,
-    animate: Annotated[bool, typer.Option(
+    animate: Annotated[bool, _flag(
         "--animate", help="Also write flight.gif (group over the map, particle cloud).")] = False,
 ) -> None:
     """Fly one trial; write summary.json, config.toml, timeseries.nc and plots into --out.
@@ -112,7 +118,7 @@ def run(
     from coopnav.provenance import Invocation
     from coopnav.results import write_run
     from coopnav.simulation import run_trial
-    from coopnav.world import load_navigation_map
+    from coopnav.world import load_navigation_map, map_notes
 
     if out.exists() and not out.is_dir():
         raise CoopnavError(f"--out {out}: exists and is not a folder")
@@ -126,6 +132,8 @@ def run(
                      f"output.particle_snapshots={ANIMATION_FRAMES}"]
     config = resolve_config(config_file, preset, overrides)
     navigation_map = load_navigation_map(config.map)
+    for note in map_notes(config, navigation_map):
+        typer.echo(note, err=True)
     with progress_display() as bar:
         task = bar.add_task("flying (steps)", total=None)
         record = run_trial(config, seed, navigation_map,
@@ -155,7 +163,7 @@ def bound(
         help="Root seed; trial i flies child i of it, as in coopnav mc.")] = 0,
     trials: Annotated[int, typer.Option(
         "--trials", help="Flights to average the bound over (mean and std).")] = 1,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    as_json: Annotated[bool, _flag("--json", help="Print JSON.")] = False,
 ) -> None:
     """The accuracy bound of a scenario without its filters: the group's posterior
     Cramer-Rao bound (docs/method.md section 10), for quick what-if studies (how much a
@@ -280,7 +288,7 @@ def mc(
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     cluster: ClusterOpt = None,
-    timeseries: Annotated[bool, typer.Option(
+    timeseries: Annotated[bool, _flag(
         "--timeseries", help="Also write each trial's time series as "
         "OUT/timeseries/trial-NNNNNN.nc, for the trials flown in this call (the workers write "
         "them: on a Dask cluster OUT must be on a filesystem every worker sees).")] = False,
@@ -340,7 +348,7 @@ def mc(
 def reproduce(
     name: Annotated[str | None, typer.Argument(
         help="Study name (see --list), or 'all' for every study.")] = None,
-    list_studies: Annotated[bool, typer.Option(
+    list_studies: Annotated[bool, _flag(
         "--list", help="Print the study names with their descriptions.")] = False,
     out: Annotated[Path | None, typer.Option(
         "--out", help="Folder of the study: one batch folder per case (resumed), tables, "
@@ -449,8 +457,8 @@ def report(
 @app.command("bench")
 @user_errors
 def bench(
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
-    quick: Annotated[bool, typer.Option(
+    as_json: Annotated[bool, _flag("--json", help="Print JSON.")] = False,
+    quick: Annotated[bool, _flag(
         "--quick", help="The reduced set for CI, under a minute; targets not judged.")] = False,
     out: Annotated[Path | None, typer.Option("--out", help="Also write the JSON here.")] = None,
     only: Annotated[str | None, typer.Option(
@@ -482,7 +490,7 @@ AltitudeOpt = Annotated[float | None, typer.Option(
 @user_errors
 def map_info(
     path: PathArg = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    as_json: Annotated[bool, _flag("--json", help="Print JSON.")] = False,
     file_format: FormatOpt = None,
 ) -> None:
     """Size, spacing, altitude, value statistics and provenance of a map."""
@@ -526,7 +534,7 @@ def map_upward(
     by: Annotated[float | None, typer.Option("--by", help="Height step (m).")] = None,
     to: Annotated[float | None, typer.Option("--to", help="Target altitude (m).")] = None,
     pad: Annotated[str, typer.Option("--pad", help="none, zero, edge or reflect.")] = "reflect",
-    fill: Annotated[bool, typer.Option("--fill", help="Fill NaN holes first.")] = False,
+    fill: Annotated[bool, _flag("--fill", help="Fill NaN holes first.")] = False,
     file_format: FormatOpt = None,
     altitude_m: AltitudeOpt = None,
 ) -> None:
@@ -596,7 +604,7 @@ def map_grid(
     altitude: Annotated[float, typer.Option(help="Grid altitude (m).")] = 305.0,
     max_distance: Annotated[float | None, typer.Option(
         help="Blank nodes farther than this from any survey point (m).")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+    as_json: Annotated[bool, _flag("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Grid scattered survey points with equivalent sources; report the hold-out R^2."""
     from coopnav.maps import grid_survey, read_survey
@@ -672,7 +680,7 @@ def comms_table(
     seed: Annotated[int, typer.Option(help="Seed of the link failures.")] = 0,
     steps: Annotated[int | None, typer.Option(help="Steps measured (default: 20 cycles "
                                               "without loss, 5000 with).")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    as_json: Annotated[bool, _flag("--json", help="Print JSON.")] = False,
     plot: Annotated[Path | None, typer.Option("--plot", help="PNG of rounds against N.")]
     = None,
 ) -> None:
@@ -726,7 +734,7 @@ def config_show(
         help="Named baseline: paper, demo (the default without --config).")] = None,
     overrides: Annotated[list[str] | None, typer.Option(
         "--set", help="KEY=VALUE override (TOML value), repeatable.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON: a list of rows.")]
+    as_json: Annotated[bool, _flag("--json", help="Print JSON: a list of rows.")]
     = False,
 ) -> None:
     """The config that coopnav run would fly with these options: every key (dotted), its
