@@ -26,6 +26,8 @@ GIF_SIGNATURE = b"GIF8"
 EMBEDDED = re.compile(r'src="data:(image/\w+);base64,([A-Za-z0-9+/=]+)"')
 MD_LINK = re.compile(r"\]\(([^)]+)\)")
 STUDY_COMMAND = "coopnav reproduce group-size --trials 2 --out 'a&b <study>'"
+#: What repeats the study folder: its one case run (n9 is not) named with --case.
+STUDY_REPEAT = "coopnav reproduce group-size --trials 2 --case n2 --out 'a&b <study>'"
 
 
 def _report(folder: Path) -> tuple[str, str]:
@@ -193,8 +195,8 @@ def test_study_report_holds_table_comparison_figures_and_cases(mc_dir: Path,
     assert "n9: not run yet" in page
     assert html.escape((folder / "n2" / "config.toml").read_text(encoding="utf-8")) in page
     assert "1 min 00 s in all" in page
-    assert f"<pre><code>{html.escape(STUDY_COMMAND)}</code></pre>" in page
-    assert f"```\n{STUDY_COMMAND}\n```" in markdown
+    assert f"<pre><code>{html.escape(STUDY_REPEAT)}</code></pre>" in page
+    assert f"```\n{STUDY_REPEAT}\n```" in markdown
     _assert_standalone(page)
 
 
@@ -216,11 +218,24 @@ def test_all_report_has_a_section_per_study(mc_dir: Path, tmp_path: Path) -> Non
     _assert_standalone(page)
 
 
-def test_report_without_history_says_so_and_shows_no_command(mc_dir: Path,
-                                                             tmp_path: Path) -> None:
+def test_report_without_history_repeats_from_the_config_and_seed(mc_dir: Path,
+                                                                 tmp_path: Path) -> None:
     folder = tmp_path / "bare"
     _copy(mc_dir, folder)
     (folder / "history.jsonl").unlink()
+    page, markdown = _report(folder)
+    assert "has no history.jsonl" in page
+    command = (f"coopnav mc --trials 2 --config {folder / 'config.toml'} --seed 0 "
+               f"--out {folder}")
+    assert f"```\n{command}\n```" in markdown
+
+
+def test_report_without_history_or_config_shows_no_command(mc_dir: Path,
+                                                           tmp_path: Path) -> None:
+    folder = tmp_path / "bare"
+    _copy(mc_dir, folder)
+    (folder / "history.jsonl").unlink()
+    (folder / "config.toml").unlink()
     page, markdown = _report(folder)
     assert "has no history.jsonl" in page
     assert "How to repeat it" not in page and "coopnav mc --trials" not in markdown

@@ -21,6 +21,13 @@ class Paragraph:
 
 
 @dataclass(frozen=True)
+class Caveat:
+    """A warning the reader must not miss: highlighted in HTML, a bold quote in Markdown."""
+
+    text: str
+
+
+@dataclass(frozen=True)
 class Bullets:
     """A list of short lines."""
 
@@ -60,7 +67,7 @@ class Figure:
     generated: bool = False
 
 
-Block = Heading | Paragraph | Bullets | Code | Table | Figure
+Block = Heading | Paragraph | Caveat | Bullets | Code | Table | Figure
 
 
 def format_value(value: object) -> str:

@@ -6,7 +6,7 @@ import base64
 from collections.abc import Sequence
 from html import escape
 
-from coopnav.report._blocks import Block, Bullets, Code, Figure, Heading, Paragraph, Table
+from coopnav.report._blocks import Block, Bullets, Caveat, Code, Figure, Heading, Paragraph, Table
 
 STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 62rem; margin: 2rem auto;
@@ -20,6 +20,8 @@ pre { background: #f6f6f6; padding: 0.7rem; overflow-x: auto; }
 img { max-width: 100%; }
 figure { margin: 1rem 0; }
 figcaption { color: #555; font-size: 0.9rem; }
+.caveat { background: #fff4e0; border-left: 0.3rem solid #e69500; padding: 0.4rem 0.7rem;
+          font-weight: 600; }
 """
 
 
@@ -37,6 +39,8 @@ def _render(block: Block) -> str:
             return f"<h{level}>{escape(text)}</h{level}>"
         case Paragraph(text):
             return f"<p>{escape(text)}</p>"
+        case Caveat(text):
+            return f'<p class="caveat">{escape(text)}</p>'
         case Bullets(items):
             return "<ul>\n" + "".join(f"<li>{escape(item)}</li>\n" for item in items) + "</ul>"
         case Code(text, summary):

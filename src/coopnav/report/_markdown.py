@@ -6,7 +6,7 @@ import re
 from collections.abc import Sequence
 from urllib.parse import quote
 
-from coopnav.report._blocks import Block, Bullets, Code, Figure, Heading, Paragraph, Table
+from coopnav.report._blocks import Block, Bullets, Caveat, Code, Figure, Heading, Paragraph, Table
 
 #: Characters of plain text that Markdown would read as markup (emphasis, code, links, HTML).
 MARKUP = re.compile(r"[\\`*\[\]<>]")
@@ -23,6 +23,8 @@ def _render(block: Block) -> str:
             return f"{'#' * level} {_escape(text)}"
         case Paragraph(text):
             return _escape(text)
+        case Caveat(text):
+            return f"> **{_escape(text)}**"
         case Bullets(items):
             return "\n".join(f"- {_escape(item)}" for item in items)
         case Code(text, summary):

@@ -16,6 +16,7 @@ STUDY_FILE = "study.json"
 BATCH_FILE = "batch.json"
 SUMMARY_FILE = "summary.json"
 TRIALS_FILE = "trials.parquet"
+CONFIG_FILE = "config.toml"
 #: What to do about a folder that is not a result folder.
 WHICH_FOLDER = "pass a folder written by coopnav run, mc or reproduce"
 #: What to do about a damaged file of a result folder.
@@ -101,11 +102,13 @@ def read_csv(path: Path) -> list[list[str]]:
 class Trials:
     """What ``trials.parquet`` says beyond ``summary.json``.
 
+    ``count``: the table's rows, the trials the folder holds (failed ones too);
     ``wall_time_s``: per trial that reports it; ``failed``: ``(trial, error)`` of the failed
     trials; ``errors_m``: ``mean_position_error_m`` of the trials that did not fail, None
     when the table has no such column.
     """
 
+    count: int
     wall_time_s: list[float]
     failed: list[tuple[int, str]]
     errors_m: list[float] | None
@@ -134,8 +137,22 @@ def read_trials(folder: Path) -> Trials | None:
         errors_m = [v for v, good in zip(columns["mean_position_error_m"], ok, strict=True)
                     if good and _finite(v)]
     wall = [float(v) for v in columns.get("wall_time_s", []) if _finite(v)]
-    return Trials(wall_time_s=wall, failed=failed, errors_m=errors_m)
+    return Trials(count=count, wall_time_s=wall, failed=failed, errors_m=errors_m)
 
 
 def _finite(value: Any) -> bool:
     return isinstance(value, int | float) and math.isfinite(value)
+
+
+def held_trials(folder: Path) -> int | None:
+    """How many trials the batch ``folder`` holds: the rows of ``trials.parquet``, else the
+    done and failed trials of ``summary.json``; None where neither file is there."""
+    trials = read_trials(folder)
+    if trials is not None:
+        return trials.count
+    if not (folder / SUMMARY_FILE).is_file():
+        return None
+    summary = read_json(folder / SUMMARY_FILE)
+    counts = [summary.get(key) for key in ("trials_done", "trials_failed")]
+    return sum(int(c) for c in counts if isinstance(c, int)) if any(
+        isinstance(c, int) for c in counts) else None

@@ -16,9 +16,9 @@ from coopnav.report._blocks import (
     format_seconds,
     format_value,
 )
-from coopnav.report._read import read_entries
+from coopnav.report._captions import figure_caption
+from coopnav.report._read import CONFIG_FILE, read_entries
 
-CONFIG_FILE = "config.toml"
 #: Image files embedded as figures, by suffix, and their MIME types.
 IMAGE_TYPES = {".png": "image/png", ".gif": "image/gif"}
 #: Fields of a history entry that every entry has; the others are shown as extras.
@@ -26,12 +26,12 @@ HISTORY_FIELDS = ("command", "started", "finished", "elapsed_s", "coopnav_versio
 
 
 def config_blocks(folder: Path, level: int) -> list[Block]:
-    """The ``config.toml`` of ``folder`` in a code block."""
+    """The ``config.toml`` of ``folder`` in a code block (folded in HTML)."""
     path = folder / CONFIG_FILE
     if not path.is_file():
         return [Heading("Config", level), Paragraph(f"No {CONFIG_FILE} in {folder}.")]
-    return [Heading("Config", level), Paragraph(f"The resolved config, {CONFIG_FILE}:"),
-            Code(read_text(path))]
+    return [Heading("Config", level),
+            Code(read_text(path), summary=f"{CONFIG_FILE}: the resolved config of every key")]
 
 
 def read_text(path: Path) -> str:
@@ -57,29 +57,34 @@ def figure_blocks(folder: Path, root: Path, level: int) -> list[Block]:
         svg = path.with_suffix(".svg")
         twins = (svg.relative_to(root).as_posix(),) if svg.is_file() else ()
         blocks.append(Figure(path=path.relative_to(root).as_posix(), data=path.read_bytes(),
-                             mime=IMAGE_TYPES[path.suffix], caption=path.name, twins=twins))
+                             mime=IMAGE_TYPES[path.suffix], caption=figure_caption(path),
+                             twins=twins))
     return blocks
 
 
-def history_blocks(folder: Path, level: int) -> list[Block]:
-    """How long the commands that wrote ``folder`` took, and the command that repeats it."""
+def history_blocks(folder: Path, level: int, commands: list[str]) -> list[Block]:
+    """How long the commands that wrote ``folder`` took, and ``commands``, which repeat it."""
     entries = read_entries(folder)
     blocks: list[Block] = [Heading("How long it took", level)]
-    if not entries:
-        blocks.append(Paragraph(f"{folder} has no history.jsonl, so neither the time taken "
-                                "nor the command that made it is known."))
-        return blocks
-    total_s = sum(_elapsed_s(entry) or 0.0 for entry in entries)
-    blocks += [
-        Paragraph(f"{len(entries)} command(s) wrote this folder, {format_seconds(total_s)} in "
-                  "all:"),
-        Bullets([_history_line(entry) for entry in entries]),
-        Heading("How to repeat it", level),
-        Paragraph("The last command repeats the whole folder (a rerun of a batch or a study "
-                  "resumes what is on disk, so it also stands for the commands before it):"),
-        Code(str(entries[-1].get("command", ""))),
-    ]
-    return blocks
+    if entries:
+        total_s = sum(_elapsed_s(entry) or 0.0 for entry in entries)
+        blocks += [Paragraph(f"{len(entries)} command(s) wrote this folder, "
+                             f"{format_seconds(total_s)} in all:"),
+                   Bullets([_history_line(entry) for entry in entries])]
+    else:
+        blocks.append(Paragraph(f"{folder} has no history.jsonl, so the time taken is not "
+                                "known."))
+    if not commands:
+        return [*blocks, Paragraph("Nor is the command that made it: the folder records "
+                                   "neither its history nor its options.")]
+    source = ("its last command with the trials and cases the folder holds" if entries else
+              "the folder's records (no history.jsonl)")
+    lead = ("These commands repeat" if len(commands) > 1 else "This command repeats")
+    per_count = " (one command per trial count the cases hold)" if len(commands) > 1 else ""
+    return [*blocks, Heading("How to repeat it", level),
+            Paragraph(f"{lead} the folder as it is, from {source}{per_count}; a batch or "
+                      "study rerun resumes what is on disk, flying only the missing trials:"),
+            *(Code(command) for command in commands)]
 
 
 def _elapsed_s(entry: dict[str, Any]) -> float | None:

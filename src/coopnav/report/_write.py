@@ -8,9 +8,16 @@ from coopnav.atomic import write_atomic, write_text
 from coopnav.errors import CoopnavError
 from coopnav.report._blocks import Block, Figure, Heading, Paragraph
 from coopnav.report._html import render_html
-from coopnav.report._kinds import all_blocks, batch_blocks, run_blocks, study_blocks
+from coopnav.report._kinds import (
+    all_blocks,
+    batch_blocks,
+    run_blocks,
+    study_blocks,
+    study_description,
+)
 from coopnav.report._markdown import render_markdown
 from coopnav.report._read import folder_kind
+from coopnav.report._repeat import repeat_commands
 from coopnav.report._sections import history_blocks
 
 REPORT_HTML = "report.html"
@@ -25,7 +32,9 @@ KIND_TEXT = {
 
 
 def build_report(folder: Path) -> tuple[str, list[Block]]:
-    """The title and the blocks of the report of ``folder``.
+    """The title and the blocks of the report of ``folder``: after the title and a one-line
+    description, the key results (a study's table), then the rest, how to repeat it, and the
+    configs last.
 
     Raises
     ------
@@ -35,17 +44,19 @@ def build_report(folder: Path) -> tuple[str, list[Block]]:
     folder = Path(folder)
     kind = folder_kind(folder)
     title = f"coopnav report: {folder.resolve().name}"
-    blocks: list[Block] = [Heading(title, 1), Paragraph(KIND_TEXT[kind]),
-                           Paragraph(f"Folder: {folder.resolve()}")]
+    description = KIND_TEXT[kind]
     if kind == "run":
-        blocks += run_blocks(folder, folder, 2)
+        body, tail = run_blocks(folder, folder, 2)
     elif kind == "mc":
-        blocks += batch_blocks(folder, 2)
+        body, tail = batch_blocks(folder, 2)
     elif kind == "study":
-        blocks += study_blocks(folder, folder, 2)
+        description += " " + study_description(folder)
+        body, tail = study_blocks(folder, folder, 2)
     else:
-        blocks += all_blocks(folder, folder, 2)
-    return title, [*blocks, *history_blocks(folder, 2)]
+        body, tail = all_blocks(folder, folder, 2)
+    return title, [Heading(title, 1), Paragraph(description), *body,
+                   *history_blocks(folder, 2, repeat_commands(folder, kind)),
+                   Heading("The folder", 2), Paragraph(f"Folder: {folder.resolve()}"), *tail]
 
 
 def write_report(folder: Path) -> tuple[Path, Path]:
