@@ -32,6 +32,9 @@ def _rows_without_timing(folder):
     return rows
 
 
+# 30 s of a local cluster's start and a kill: in the slow run; the default run kills a pool's
+# workers (test_crash.py) and checks Dask's numbers against the pool's (test_seeds.py).
+@pytest.mark.slow
 def test_a_batch_survives_a_killed_dask_worker(tmp_path):
     config = resolve_config(None, "demo", SETTINGS)
     out = tmp_path / "killed"
