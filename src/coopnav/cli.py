@@ -446,8 +446,9 @@ def report(
     folder: Annotated[Path, typer.Argument(
         metavar="DIR", help="Folder written by coopnav run, mc or reproduce.")],
 ) -> None:
-    """Write DIR/report.html (self-contained) and DIR/report.md: the config, tables, figures,
-    comparison with the paper, time taken and the command that repeats the folder."""
+    """Write DIR/report.html (self-contained) and DIR/report.md: the key results first, then
+    tables, figures, comparison with the paper, time taken, the command that repeats the
+    folder, and the config."""
     from coopnav.report import write_report
 
     for path in write_report(folder):
