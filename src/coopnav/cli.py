@@ -132,12 +132,13 @@ def run(
                      f"output.particle_snapshots={ANIMATION_FRAMES}"]
     config = resolve_config(config_file, preset, overrides)
     navigation_map = load_navigation_map(config.map)
-    for note in map_notes(config, navigation_map):
-        typer.echo(note, err=True)
     with progress_display() as bar:
         task = bar.add_task("flying (steps)", total=None)
         record = run_trial(config, seed, navigation_map,
                            progress=lambda k, n: bar.update(task, completed=k, total=n))
+    # After the flight, whose checks come first: an error stays one line.
+    for note in map_notes(config, navigation_map):
+        typer.echo(note, err=True)
     summary = summarize(record)
     written = write_run(record, summary, navigation_map, out)
     invocation.record(out, seed=seed)
