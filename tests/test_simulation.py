@@ -7,7 +7,6 @@ import dataclasses
 import json
 import math
 
-import numba
 import numpy as np
 import pytest
 
@@ -28,21 +27,8 @@ def private_cache(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("COOPNAV_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_numba_thread():
-    """The 5 Hz magnetometer samples a handful of points per call; on a busy 2-core machine
-    waking numba's thread pool for them costs milliseconds a call. Results do not depend on
-    the thread count."""
-    before = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(before)
-
-
-@pytest.fixture(scope="module")
-def nav_map():
-    """45 km x 14 km: room for 300 s flights of up to 8 lanes."""
-    return synthetic_map(seed=3, width_km=45, height_km=14, spacing_m=250, cache=False)
+# One numba thread and the 45 km map: the shared fixtures of tests/conftest.py.
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def config_of(*overrides: str, n: int = 3, duration_s: float = 120.0):

@@ -3,14 +3,12 @@ find out from its silence alone, drop it from their filters and fly on."""
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 
 from cli_helpers import assert_user_error, run
 from coopnav.config import Config, resolve_config
 from coopnav.errors import CoopnavError
-from coopnav.maps import synthetic_map
 from coopnav.metrics import distance_error_series, position_errors_m, summarize
 from coopnav.simulation import TrialRecord, run_trial
 
@@ -24,17 +22,8 @@ def private_cache(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("COOPNAV_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_numba_thread():
-    before = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(before)
-
-
-@pytest.fixture(scope="module")
-def nav_map():
-    return synthetic_map(seed=3, width_km=45, height_km=14, spacing_m=250, cache=False)
+# One numba thread and the 45 km map: the shared fixtures of tests/conftest.py.
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def config(*overrides: str, n: int = 4) -> Config:

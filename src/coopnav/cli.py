@@ -46,6 +46,15 @@ def _flag(*names: str, **options: Any) -> Any:
     return typer.Option(*names, metavar="", **options)
 
 
+#: The options that choose a scenario, shared by the commands that fly one.
+ConfigFileOpt = Annotated[Path | None, typer.Option(
+    "--config", help="Scenario file (.toml, .yaml).")]
+PresetOpt = Annotated[str | None, typer.Option(
+    "--preset", help="Named baseline: paper, demo (the default without --config).")]
+OverridesOpt = Annotated[list[str] | None, typer.Option(
+    "--set", help="KEY=VALUE override (TOML value), repeatable.")]
+
+
 @app.callback()
 def _main(
     debug: Annotated[bool, _flag("--debug", help="Show tracebacks of user errors.")] = False,
@@ -98,12 +107,9 @@ def _print_table(data: dict[str, Any]) -> None:
 def run(
     out: Annotated[Path, typer.Option("--out", help="Folder for the run's files.")] = Path(
         "coopnav-run"),
-    config_file: Annotated[Path | None, typer.Option(
-        "--config", help="Scenario file (.toml, .yaml).")] = None,
-    preset: Annotated[str | None, typer.Option(
-        help="Named baseline: paper, demo (the default without --config).")] = None,
-    overrides: Annotated[list[str] | None, typer.Option(
-        "--set", help="KEY=VALUE override (TOML value), repeatable.")] = None,
+    config_file: ConfigFileOpt = None,
+    preset: PresetOpt = None,
+    overrides: OverridesOpt = None,
     seed: Annotated[int, typer.Option(help="Trial seed.")] = 0,
     animate: Annotated[bool, _flag(
         "--animate", help="Also write flight.gif (group over the map, particle cloud).")] = False,
@@ -154,12 +160,9 @@ def _show_steps(bar: Any, task: Any, k: int, n: int) -> None:
 @app.command("bound")
 @user_errors
 def bound(
-    config_file: Annotated[Path | None, typer.Option(
-        "--config", help="Scenario file (.toml, .yaml).")] = None,
-    preset: Annotated[str | None, typer.Option(
-        help="Named baseline: paper, demo (the default without --config).")] = None,
-    overrides: Annotated[list[str] | None, typer.Option(
-        "--set", help="KEY=VALUE override (TOML value), repeatable.")] = None,
+    config_file: ConfigFileOpt = None,
+    preset: PresetOpt = None,
+    overrides: OverridesOpt = None,
     seed: Annotated[int, typer.Option(
         help="Root seed; trial i flies child i of it, as in coopnav mc.")] = 0,
     trials: Annotated[int, typer.Option(
@@ -279,12 +282,9 @@ def mc(
     trials: Annotated[int, typer.Option("--trials", help="Number of trials.")],
     out: Annotated[Path, typer.Option("--out", help="Folder of the batch (resumed if it "
                                       "holds the same batch).")],
-    config_file: Annotated[Path | None, typer.Option(
-        "--config", help="Scenario file (.toml, .yaml).")] = None,
-    preset: Annotated[str | None, typer.Option(
-        help="Named baseline: paper, demo (the default without --config).")] = None,
-    overrides: Annotated[list[str] | None, typer.Option(
-        "--set", help="KEY=VALUE override (TOML value), repeatable.")] = None,
+    config_file: ConfigFileOpt = None,
+    preset: PresetOpt = None,
+    overrides: OverridesOpt = None,
     seed: RootSeedOpt = 0,
     workers: WorkersOpt = None,
     scheduler: SchedulerOpt = None,
@@ -730,12 +730,9 @@ CONFIG_COLUMNS = ("key", "value", "default", "unit", "description")
 @config_app.command("show")
 @user_errors
 def config_show(
-    config_file: Annotated[Path | None, typer.Option(
-        "--config", help="Scenario file (.toml, .yaml).")] = None,
-    preset: Annotated[str | None, typer.Option(
-        help="Named baseline: paper, demo (the default without --config).")] = None,
-    overrides: Annotated[list[str] | None, typer.Option(
-        "--set", help="KEY=VALUE override (TOML value), repeatable.")] = None,
+    config_file: ConfigFileOpt = None,
+    preset: PresetOpt = None,
+    overrides: OverridesOpt = None,
     as_json: Annotated[bool, _flag("--json", help="Print JSON: a list of rows.")]
     = False,
 ) -> None:

@@ -3,12 +3,37 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from coopnav.config import FaultsConfig, SensorsConfig
 from coopnav.maps import MagneticMap
+
+
+class NoiseLevels(NamedTuple):
+    """Every UAV's noise levels, ``(N,)`` each, its overrides applied: speed (m/s) and
+    yaw-rate (rad/s) white noise, the std of the turn-on biases' prior (``bias_fraction``
+    times the white noise), range (m) and magnetometer (nT) white noise."""
+
+    sigma_v_mps: NDArray[np.float64]
+    sigma_yaw_rate_rps: NDArray[np.float64]
+    bias_v_sigma_mps: NDArray[np.float64]
+    bias_yaw_rate_sigma_rps: NDArray[np.float64]
+    sigma_range_m: NDArray[np.float64]
+    sigma_mag_nt: NDArray[np.float64]
+
+
+def noise_levels(config: SensorsConfig, n_uavs: int) -> NoiseLevels:
+    """The noise levels of ``config`` for a group of ``n_uavs`` (:class:`NoiseLevels`)."""
+    uavs = [config.for_uav(i) for i in range(n_uavs)]
+    sigma_v = np.array([u.sigma_v_mps for u in uavs], dtype=np.float64)
+    sigma_w = np.deg2rad([u.sigma_yaw_rate_dps for u in uavs])
+    fraction = np.array([u.bias_fraction for u in uavs], dtype=np.float64)
+    return NoiseLevels(sigma_v, sigma_w, fraction * sigma_v, fraction * sigma_w,
+                       np.array([u.sigma_range_m for u in uavs], dtype=np.float64),
+                       np.array([u.sigma_mag_nt for u in uavs], dtype=np.float64))
 
 
 @dataclass(frozen=True)
@@ -27,19 +52,17 @@ class SensorModel:
 
     @classmethod
     def draw(cls, config: SensorsConfig, n_uavs: int, rng: np.random.Generator) -> SensorModel:
-        """Noise levels from the config and turn-on biases b ~ N(0, (bias_fraction sigma)^2)."""
-        noise = [config.for_uav(i) for i in range(n_uavs)]
-        sigma_v = np.array([u.sigma_v_mps for u in noise])
-        sigma_w = np.deg2rad([u.sigma_yaw_rate_dps for u in noise])
-        fraction = np.array([u.bias_fraction for u in noise])
+        """Noise levels from the config (:func:`noise_levels`) and turn-on biases
+        b ~ N(0, (bias_fraction sigma)^2)."""
+        levels = noise_levels(config, n_uavs)
         bias = rng.standard_normal((2, n_uavs))
         return cls(
-            sigma_v_mps=sigma_v,
-            sigma_yaw_rate_rps=sigma_w,
-            bias_v_mps=bias[0] * fraction * sigma_v,
-            bias_yaw_rate_rps=bias[1] * fraction * sigma_w,
-            sigma_range_m=np.array([u.sigma_range_m for u in noise]),
-            sigma_mag_nt=np.array([u.sigma_mag_nt for u in noise]),
+            sigma_v_mps=levels.sigma_v_mps,
+            sigma_yaw_rate_rps=levels.sigma_yaw_rate_rps,
+            bias_v_mps=bias[0] * levels.bias_v_sigma_mps,
+            bias_yaw_rate_rps=bias[1] * levels.bias_yaw_rate_sigma_rps,
+            sigma_range_m=levels.sigma_range_m,
+            sigma_mag_nt=levels.sigma_mag_nt,
         )
 
     def odometry_errors(self, n_steps: int, rng: np.random.Generator

@@ -2,19 +2,20 @@
 
 import csv
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from study_helpers import trials_case
 
 from coopnav.config import Config, resolve_config
 from coopnav.experiments import STUDIES, run_study
 from coopnav.experiments import faults as fa
 from coopnav.experiments._spec import BASE_PRESET, case_overrides
-from coopnav.montecarlo import Backend, summarize_table
+from coopnav.montecarlo import Backend
 
 DURATION_S = 20.0
 PARTICLES = 50
@@ -226,17 +227,6 @@ def test_without_its_flown_baseline_a_case_has_no_ratio_to_it(tmp_path: Path) ->
     assert row["ratio_to_flown_baseline"] == row["dr_ratio"] == row["offset_error_nt"] == ""
 
 
-def _trials_case(folder: Path, columns: Mapping[str, Sequence[float | None]]) -> None:
-    """A case folder of a trials table with ``columns`` (one entry a trial, none failed) and
-    its summary, as ``coopnav mc`` writes it."""
-    folder.mkdir(parents=True)
-    trials = len(next(iter(columns.values())))
-    table = pa.table({"trial": list(range(trials)), "error": pa.nulls(trials, pa.string()),
-                      **columns})
-    pq.write_table(table, folder / "trials.parquet")
-    (folder / "summary.json").write_text(json.dumps(summarize_table(table)))
-
-
 def test_the_bound_and_efficiency_are_means_over_trials_and_n_a_without_them(
         tmp_path: Path) -> None:
     errors = [10.0, 14.0, 21.0]
@@ -252,7 +242,7 @@ def test_the_bound_and_efficiency_are_means_over_trials_and_n_a_without_them(
         "map-error": {"mean_position_error_m": [40.0, 45.0]},
     }
     for label, columns in cases.items():
-        _trials_case(tmp_path / label, columns)
+        trials_case(tmp_path / label, columns)
     written = fa.report({label: tmp_path / label for label in cases}, tmp_path)
     assert {path.name for path in written} == {"table.md", "table.csv", "cdf.png", "cdf.svg"}
     with (tmp_path / "table.csv").open(newline="") as handle:

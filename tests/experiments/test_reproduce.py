@@ -1,14 +1,11 @@
 """The paper's studies: registry, tables next to the paper's figures, resuming, CLI errors."""
 
 import csv
-import json
-from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 import pytest
+from study_helpers import trials_case
 
 from cli_helpers import assert_user_error, run
 from coopnav.errors import CoopnavError
@@ -16,7 +13,7 @@ from coopnav.experiments import STUDIES, Study, run_study
 from coopnav.experiments import distance_error as de
 from coopnav.experiments import group_size as gs
 from coopnav.experiments._spec import size_label
-from coopnav.montecarlo import Backend, summarize_table
+from coopnav.montecarlo import Backend
 
 DURATION_S = 30.0
 PARTICLES = 100
@@ -81,17 +78,6 @@ def test_group_size_table_and_resume(tmp_path: Path) -> None:
     assert again.summaries == first.summaries
 
 
-def _trials_case(folder: Path, columns: Mapping[str, Sequence[float | None]]) -> None:
-    """A case folder of a trials table with ``columns`` (one entry a trial, none failed) and
-    its summary, as ``coopnav mc`` writes it."""
-    folder.mkdir(parents=True)
-    trials = len(next(iter(columns.values())))
-    table = pa.table({"trial": list(range(trials)), "error": pa.nulls(trials, pa.string()),
-                      **columns})
-    pq.write_table(table, folder / "trials.parquet")
-    (folder / "summary.json").write_text(json.dumps(summarize_table(table)))
-
-
 def test_group_size_bound_and_efficiency_are_means_over_trials(tmp_path: Path) -> None:
     errors = {1: [50.0, 62.0, 71.0], 4: [30.0, 41.0, 35.0]}
     bounds = {1: [20.0, 24.0, 31.0], 4: [11.0, 12.5, 14.0]}
@@ -101,7 +87,7 @@ def test_group_size_bound_and_efficiency_are_means_over_trials(tmp_path: Path) -
     # N = 3 flown before the bound existed: no bound column.
     cases[3] = {"mean_position_error_m": [55.0, 52.0]}
     for n, columns in cases.items():
-        _trials_case(tmp_path / size_label(n), columns)
+        trials_case(tmp_path / size_label(n), columns)
     folders = {size_label(n): tmp_path / size_label(n) for n in (1, 3, 4)}
     written = gs.report(folders, tmp_path)
     assert {p.name for p in written} == {

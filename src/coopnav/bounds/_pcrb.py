@@ -43,6 +43,7 @@ from threadpoolctl import threadpool_limits
 
 from coopnav.bounds._kernels import block_congruence, carry_blocks
 from coopnav.estimation.offsets import OffsetModel
+from coopnav.sensors import noise_levels
 
 if TYPE_CHECKING:
     from coopnav.config import Config
@@ -111,16 +112,8 @@ class Noise:
     def from_config(cls, config: Config) -> Noise:
         """The noise of a scenario's ``sensors`` (per-UAV overrides applied) and the start's
         ``trajectory.start_sigma_m``; the UAVs know their start headings exactly."""
-        uavs = [config.sensors.for_uav(i) for i in range(config.scenario.n_uavs)]
-        sigma_v = np.array([u.sigma_v_mps for u in uavs])
-        sigma_w = np.deg2rad([u.sigma_yaw_rate_dps for u in uavs])
-        fraction = np.array([u.bias_fraction for u in uavs])
-        return cls(sigma_v_mps=sigma_v, sigma_yaw_rate_rps=sigma_w,
-                   bias_v_sigma_mps=fraction * sigma_v,
-                   bias_yaw_rate_sigma_rps=fraction * sigma_w,
-                   sigma_range_m=np.array([u.sigma_range_m for u in uavs]),
-                   sigma_mag_nt=np.array([u.sigma_mag_nt for u in uavs]),
-                   start_sigma_m=config.trajectory.start_sigma_m)
+        levels = noise_levels(config.sensors, config.scenario.n_uavs)
+        return cls(*levels, start_sigma_m=config.trajectory.start_sigma_m)
 
 
 @dataclass(frozen=True)
