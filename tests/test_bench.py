@@ -444,9 +444,9 @@ def test_peak_rss_is_positive():
 def test_the_only_option_names_every_part():
     import typing
 
-    from coopnav import cli
+    from coopnav.cli._report import bench
 
-    annotation = typing.get_type_hints(cli.bench, include_extras=True)["only"]
+    annotation = typing.get_type_hints(bench, include_extras=True)["only"]
     help_text = typing.get_args(annotation)[1].help
     listed = help_text.split(":", 1)[1].split("(")[0]
     assert [part.strip() for part in listed.split(",")] == list(PARTS)

@@ -15,7 +15,7 @@ import pytest
 
 import coopnav.montecarlo
 from cli_helpers import run
-from coopnav._cli_progress import interruptible
+from coopnav.cli._progress import interruptible
 from coopnav.config import resolve_config
 from coopnav.experiments import STUDIES, Study
 from coopnav.experiments import group_size as gs
@@ -170,3 +170,28 @@ def test_a_stopped_study_keeps_its_cases_and_says_how_to_resume(tmp_path, monkey
     result = run(*args)
     assert result.exit_code == 0, result.output
     assert "2 trials run; 3 done" in result.stdout
+
+
+def test_a_stopped_run_says_nothing_was_written_and_how_to_rerun(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([*PYTHON_COOPNAV, "run", "--out", str(out), "--set",
+                             "scenario.duration_s=3600"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        # The first progress line comes when the flight's step count is known.
+        assert proc.stderr is not None
+        first = proc.stderr.readline()
+        assert "flying (steps)" in first, first
+        os.killpg(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "Aborted" not in stderr
+    (line,) = [line for line in stderr.splitlines() if "stopped by" in line]
+    assert f"stopped by SIGINT during the flight: nothing written to {out}" in line
+    assert shlex.split(line.split("rerun with: ", 1)[1])[1:] == [
+        "run", "--out", str(out), "--set", "scenario.duration_s=3600"]
+    assert not out.exists()

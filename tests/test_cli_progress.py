@@ -5,7 +5,7 @@ import re
 import subprocess
 import sys
 
-from coopnav._cli_progress import LOG_EVERY_S, ProgressLog
+from coopnav.cli._progress import LOG_EVERY_S, ProgressLog
 
 #: ``coopnav run`` reports every minute of flight (simulation.PROGRESS_EVERY): a 10-minute
 #: dead-reckoning flight of two UAVs gives ten reports in a few seconds.

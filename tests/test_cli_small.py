@@ -80,3 +80,31 @@ def test_no_help_shows_a_value_for_a_flag():
                 assert param.metavar == "", (path, param.name)
                 checked += 1
     assert checked >= 10
+
+
+def test_every_help_page_shows_its_flags_and_help_without_a_value():
+    import typer.main
+
+    from coopnav.cli import app
+
+    def paths(group, path):
+        for name, command in group.commands.items():
+            yield [*path, name]
+            if hasattr(command, "commands"):
+                yield from paths(command, [*path, name])
+
+    pages = [[], *paths(typer.main.get_command(app), [])]
+    assert len(pages) >= 15
+    for path in pages:
+        result = run(*path, "--help")
+        assert result.exit_code == 0, (path, result.output)
+        assert "--help " in result.stdout and "<bool>" not in result.stdout, path
+
+
+def test_help_lists_the_commands_in_their_order():
+    import typer.main
+
+    from coopnav.cli import app
+
+    assert typer.main.get_command(app).list_commands(None) == [
+        "run", "bound", "mc", "reproduce", "report", "bench", "map", "comms", "config"]
