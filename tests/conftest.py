@@ -52,6 +52,22 @@ def kansas_dir(shared_maps: Path) -> Path:
     return shared_maps / "kansas-305m"
 
 
+def pytest_sessionfinish(session, exitstatus):
+    """On a pytest-xdist worker: hand the bad inputs counted here to the controller."""
+    from bad_inputs import COUNTS
+
+    if hasattr(session.config, "workeroutput"):
+        session.config.workeroutput["bad_input_counts"] = dict(COUNTS)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    """On the pytest-xdist controller: add up each worker's counts."""
+    from bad_inputs import COUNTS
+
+    COUNTS.update(getattr(node, "workeroutput", {}).get("bad_input_counts", {}))
+
+
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     """Write and print how many bad inputs the property tests tried (tests/bad_inputs.py)."""
     import json

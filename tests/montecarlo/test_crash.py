@@ -16,7 +16,8 @@ from coopnav.montecarlo import Backend, run_batch
 TRIALS = 20
 SEED = 7
 #: Dead reckoning of two UAVs for 120 s: about a tenth of a second per trial.
-SETTINGS = ["estimator=dead-reckoning", "scenario.n_uavs=2", "scenario.duration_s=120"]
+SETTINGS = ["estimator=dead-reckoning", "scenario.n_uavs=2", "scenario.duration_s=120",
+            "output.bound=false"]
 #: Parts to wait for before the kill: the batch is under way, far from its end.
 PARTS_BEFORE_KILL = 2
 #: Seconds to wait for them: worker start-up included, on a slow, busy machine.
