@@ -35,10 +35,15 @@ START_TIMEOUT_S = 180.0
 PYTHON_COOPNAV = [sys.executable, "-c", "from coopnav.cli import app; app()"]
 
 
-def _mc_args(out):
+#: The process pool, and a local Dask cluster, of two workers.
+POOL = ("--workers", "2")
+LOCAL_CLUSTER = ("--cluster", "local", "--workers", "2")
+
+
+def _mc_args(out, backend=POOL):
     overrides = [arg for setting in SETTINGS for arg in ("--set", setting)]
-    return ["mc", "--trials", str(TRIALS), "--seed", str(SEED), "--workers", "2", "--out",
-            str(out), *overrides]
+    return ["mc", "--trials", str(TRIALS), "--seed", str(SEED), *backend, "--out", str(out),
+            *overrides]
 
 
 def _rows_without_timing(folder):
@@ -52,10 +57,10 @@ def _parts(out):
     return sorted((out / "parts").glob("trial-*.parquet"))
 
 
-def _stop_when_under_way(out, signum, whole_group):
+def _stop_when_under_way(out, signum, whole_group, backend):
     """Start the batch in its own process group; once some parts exist, send ``signum`` to
     the group (as a terminal's Ctrl-C does) or to the batch's process alone (as ``kill``)."""
-    proc = subprocess.Popen([*PYTHON_COOPNAV, *_mc_args(out)], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([*PYTHON_COOPNAV, *_mc_args(out, backend)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -75,14 +80,16 @@ def _stop_when_under_way(out, signum, whole_group):
     return proc.returncode, stdout, stderr
 
 
-@pytest.mark.parametrize(("signum", "whole_group", "status"),
-                         [(signal.SIGINT, True, 130), (signal.SIGTERM, False, 143)])
+@pytest.mark.parametrize(("signum", "whole_group", "status", "backend"), [
+    (signal.SIGINT, True, 130, POOL), (signal.SIGTERM, False, 143, POOL),
+    (signal.SIGINT, True, 130, LOCAL_CLUSTER)])
 def test_a_stopped_batch_keeps_its_trials_and_says_how_to_resume(tmp_path, signum,
-                                                                 whole_group, status):
+                                                                 whole_group, status, backend):
     out = tmp_path / "stopped"
-    code, _, stderr = _stop_when_under_way(out, signum, whole_group)
+    code, _, stderr = _stop_when_under_way(out, signum, whole_group, backend)
     assert code == status, stderr
-    assert "Traceback" not in stderr
+    # One line: no worker's traceback, no warning of the tasks the stop cancelled.
+    assert "Traceback" not in stderr and "WARNING" not in stderr
     (line,) = [line for line in stderr.splitlines() if "stopped by" in line]
     name = signal.Signals(signum).name
     assert f"stopped by {name}" in line and "resume with: coopnav mc " in line
@@ -97,10 +104,10 @@ def test_a_stopped_batch_keeps_its_trials_and_says_how_to_resume(tmp_path, signu
     (entry,) = read_history(out)
     assert entry["interrupted"] == name and entry["ran"] == len(finished)
 
-    if signum != signal.SIGINT:
-        return
     resume = shlex.split(line.split("resume with: ", 1)[1])
-    assert resume == ["coopnav", *_mc_args(out)]
+    assert resume == ["coopnav", *_mc_args(out, backend)]
+    if signum != signal.SIGINT or backend != POOL:
+        return
     done = subprocess.run([*PYTHON_COOPNAV, *resume[1:]], capture_output=True, text=True,
                           timeout=600)
     assert done.returncode == 0, done.stderr

@@ -10,6 +10,7 @@ nothing that imports numba, nor does ``import coopnav``, so an entry point can c
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from collections.abc import Callable, Mapping, MutableMapping
 
@@ -123,6 +124,12 @@ def start_worker() -> None:
     import numba
 
     numba.set_num_threads(1)
+
+
+def ignore_interrupts() -> None:
+    """Ignore SIGINT in this (a local Dask worker's) process. A Ctrl-C at a terminal reaches
+    the whole process group; the batch's own process stops the batch, then the cluster."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def worker_environ() -> dict[str, str]:

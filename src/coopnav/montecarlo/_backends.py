@@ -6,6 +6,7 @@ only on the tasks, never on the backend or the worker count.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import signal
@@ -174,10 +175,15 @@ def _connect(backend: Backend) -> tuple[Any, Any]:
         # gets the settings before numba starts.
         client.run(_environment.start_worker)
         return client, None
+    # Its errors are shown, not its warnings (a batch stopped by Ctrl-C cancels its tasks,
+    # and every worker would warn of each).
     cluster = LocalCluster(n_workers=backend.worker_count, threads_per_worker=1,
-                           processes=True, dashboard_address=None,
+                           processes=True, dashboard_address=None, silence_logs=logging.ERROR,
                            env=_environment.worker_environ())
-    return Client(cluster), cluster
+    client = Client(cluster)
+    # A pool's workers ignore a Ctrl-C (they inherit a blocked SIGINT); the cluster's too.
+    client.run(_environment.ignore_interrupts)
+    return client, cluster
 
 
 def _check_address(address: str) -> None:
