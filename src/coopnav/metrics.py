@@ -247,6 +247,8 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         else 0,
         "ranges_used": ranges_used,
         "ranges_lost": ranges_lost,
+        "crl_nis_mean": float(record.crl_nis_sum[-1] / record.crl_nis_ranges[-1])
+        if record.crl_nis_ranges.size and record.crl_nis_ranges[-1] else None,
         **final_offsets(record),
         **bound_metrics(record, mean_error, present),
         "config": record.config.model_dump(mode="json"),

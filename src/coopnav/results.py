@@ -80,6 +80,9 @@ ATTRIBUTES: dict[str, tuple[str, str]] = {
                      "(2 dof: 2 on average when consistent)"),
     "crl_relative_sigma_m": ("m", "sigma (DRMS) of the UAV's position relative to the "
                                   "tracked UAV in the tracked UAV's EKF"),
+    "crl_nis": ("1", "normalized innovation squared per range of the ranges the tracked "
+                     "UAV's EKF used in the radio step (1 on average when consistent; NaN: "
+                     "none)"),
 }
 
 
@@ -126,6 +129,7 @@ def timeseries_dataset(record: TrialRecord) -> xr.Dataset:
         for name in ("pf_sigma_x_m", "pf_sigma_y_m", "pf_cov_xy_m2", "crl_relative_sigma_m"):
             data[name] = (("radio_time", "uav"), getattr(record, name).astype(np.float32))
         data["pf_nees"] = (("radio_time", "uav"), record.pf_nees.astype(np.float32))
+        data["crl_nis"] = (("radio_time",), record.crl_nis.astype(np.float32))
         rotation, residual = shape_error_series(record)
         data["shape_rotation_deg"] = (("radio_time",), np.degrees(rotation))
         data["shape_error_after_rotation_m"] = (("radio_time",), residual)

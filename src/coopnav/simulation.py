@@ -62,7 +62,10 @@ class TrialRecord:
     ``(R, N)`` each particle filter's covariance of its own UAV's position at its filter time
     (``pf_sigma_x_m``, ``pf_sigma_y_m``, m; ``pf_cov_xy_m2``, m^2; NaN where no filter runs)
     and the tracked UAV's EKF's sigma (DRMS, m) of each UAV's position relative to the
-    tracked UAV (``crl_relative_sigma_m``); :attr:`pf_nees` their consistency;
+    tracked UAV (``crl_relative_sigma_m``); :attr:`pf_nees` their consistency, and the
+    tracked UAV's EKF's: its normalized innovation squared of the ranges so far, summed
+    (``crl_nis_sum``), and the ranges it covers (``crl_nis_ranges``), per step in
+    :attr:`crl_nis`;
     with ``filter.offsets = estimated``, ``(R, N)`` the tracked UAV's filter's estimate of each
     UAV's magnetometer offset and its sigma (``offset_nt``, ``offset_sigma_nt``), of the map
     part likewise (``map_offset_*``, NaN without map states), and the true magnetometer offset
@@ -100,6 +103,8 @@ class TrialRecord:
     ess: NDArray[np.float64]
     ranges_used: NDArray[np.int64]
     rejected_ranges: NDArray[np.int64]
+    crl_nis_sum: NDArray[np.float64]
+    crl_nis_ranges: NDArray[np.int64]
     lost_at_s: NDArray[np.float64]
     pf_sigma_x_m: NDArray[np.float64]
     pf_sigma_y_m: NDArray[np.float64]
@@ -138,6 +143,16 @@ class TrialRecord:
             nees = (syy * e[..., 0]**2 - 2.0 * sxy * e[..., 0] * e[..., 1]
                     + sxx * e[..., 1]**2) / determinant
         return np.where(determinant > 0.0, nees, np.nan)
+
+    @property
+    def crl_nis(self) -> NDArray[np.float64]:
+        """``(R,)`` the tracked UAV's EKF's normalized innovation squared per range of the
+        ranges it used in each radio step, ``nu^T S^-1 nu`` over their count (1 on average
+        for a consistent filter); NaN in a step it used none."""
+        ranges = np.diff(self.crl_nis_ranges, prepend=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(ranges > 0, np.diff(self.crl_nis_sum, prepend=0.0) / ranges,
+                            np.nan)
 
     def to_xarray(self) -> xr.Dataset:
         """The trial as an xarray Dataset: truth, odometry, readings, estimates, errors and
@@ -404,7 +419,9 @@ def _empty_record(config: Config, seed: int | np.random.SeedSequence, schedule: 
         filter_radio_step=np.full((n_radio, n), -1, dtype=np.int64),
         crl_xy_m=np.full((n_radio, n, 2), np.nan), ess=np.full((n_radio, n), np.nan),
         ranges_used=np.zeros(n_radio, dtype=np.int64),
-        rejected_ranges=np.zeros(n_radio, dtype=np.int64), lost_at_s=np.full(n, np.inf),
+        rejected_ranges=np.zeros(n_radio, dtype=np.int64),
+        crl_nis_sum=np.zeros(n_radio), crl_nis_ranges=np.zeros(n_radio, dtype=np.int64),
+        lost_at_s=np.full(n, np.inf),
         pf_sigma_x_m=np.full((n_radio, n), np.nan), pf_sigma_y_m=np.full((n_radio, n), np.nan),
         pf_cov_xy_m2=np.full((n_radio, n), np.nan),
         crl_relative_sigma_m=np.full((n_radio, n), np.nan),

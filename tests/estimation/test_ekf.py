@@ -196,6 +196,10 @@ def test_update_is_the_textbook_joseph_update():
                                rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(ekf.P, A @ P0 @ A.T + K @ R @ K.T, rtol=1e-10, atol=1e-12)
     assert np.array_equal(ekf.P, ekf.P.T)
+    innovation = z - true_distances(x0.reshape(-1, 3), pairs)
+    S = H @ P0 @ H.T + R
+    assert ekf.nis_sum == pytest.approx(innovation @ np.linalg.solve(S, innovation), rel=1e-10)
+    assert ekf.nis_ranges == len(pairs)
 
 
 def test_headings_stay_wrapped():
@@ -230,11 +234,17 @@ def test_gate_rejects_outliers_only_when_enabled():
     gated = RangingEKF(poses, 0.3, 1e-4, gate_probability=0.999)
     gated.update_ranges(pairs, ranges, 1.0)
     assert gated.rejected_ranges == 1
+    # The innovation of the range used alone: 0.2 m against its predicted variance.
+    assert gated.nis_ranges == 1
+    H = range_jacobian(poses.ravel(), np.array([[2, 3]]))
+    variance = (H @ RangingEKF(poses, 0.3, 1e-4).P @ H.T)[0, 0] + 1.0
+    assert gated.nis_sum == pytest.approx(0.2**2 / variance, rel=1e-9)
     assert gated.x[4] == pytest.approx(poses[1, 1])  # UAV 1 untouched by the outlier
     assert gated.x[10] > poses[3, 1]  # the good range was used
     plain = RangingEKF(poses, 0.3, 1e-4)
     plain.update_ranges(pairs, ranges, 1.0)
     assert plain.rejected_ranges == 0
+    assert plain.nis_ranges == 2 and plain.nis_sum > 100
     assert plain.x[4] > poses[1, 1] + 10
 
 
@@ -409,8 +419,11 @@ def test_relative_position_nees_is_consistent():
     rng = np.random.default_rng(7)
     steps = range(NEES_EVERY, NEES_STEPS + 1, NEES_EVERY)
     nees = np.zeros((NEES_RUNS, len(steps), n - 1))
+    nis_sum, nis_ranges = 0.0, 0
     for r in range(NEES_RUNS):
         run = run_filters(simulate_flight(n, NEES_STEPS, rng, bias_fraction=0.0), NEES_EVERY)
+        nis_sum += run.final.nis_sum
+        nis_ranges += run.final.nis_ranges
         for c, k in enumerate(steps):
             ekf, truth = run.filters[k], run.flight.truth[k]
             for j in range(1, n):
@@ -422,6 +435,10 @@ def test_relative_position_nees_is_consistent():
     inside = np.mean((average >= low) & (average <= high))
     assert inside >= 0.9, (inside, average.mean())
     assert 1.6 < average.mean() < 2.4
+    # The normalized innovations squared of every range: chi2 of as many dof as ranges.
+    assert nis_ranges == NEES_RUNS * NEES_STEPS * (n // 2)
+    assert chi2.ppf(0.005, nis_ranges) < nis_sum < chi2.ppf(0.995, nis_ranges), \
+        nis_sum / nis_ranges
 
 
 def test_dropping_a_uav_marginalizes_it_out_exactly():

@@ -84,8 +84,10 @@ def predict(x, P, speed, yaw_rate, dt, odometry_variance, state_noise):
 def update_ranges(x, P, first, second, z, variance, min_range, gate_threshold):
     """One batch update in place with the ranges ``z`` of pairs ``(first[k], second[k])``
     (state positions of the UAVs) of variances ``variance``. Returns the pairs skipped, whose
-    predicted distance is below ``min_range``, and the ranges the gate rejected (a
-    normalized innovation squared above ``gate_threshold``; ``inf``: none is).
+    predicted distance is below ``min_range``, the ranges the gate rejected (a normalized
+    innovation squared above ``gate_threshold``; ``inf``: none is), and the normalized
+    innovation squared of the ranges used, ``nu^T S^-1 nu`` (chi-square with as many degrees
+    of freedom as ranges used, for a consistent filter).
 
     ``K = P H^T S^-1``, ``S = H P H^T + R``. The covariance is the Joseph form
     ``(I - K H) P (I - K H)^T + K R K^T`` multiplied out, ``P + L K^T + K L^T`` with
@@ -102,7 +104,7 @@ def update_ranges(x, P, first, second, z, variance, min_range, gate_threshold):
     defined = np.flatnonzero(distance >= min_range)
     skipped = z.size - defined.size
     if defined.size == 0:
-        return skipped, 0
+        return skipped, 0, 0.0
     first, second = first[defined], second[defined]
     z, variance, distance = z[defined], variance[defined], distance[defined]
     count = z.size
@@ -135,14 +137,16 @@ def update_ranges(x, P, first, second, z, variance, min_range, gate_threshold):
         accepted[k] = innovation[k] ** 2 <= gate_threshold * S[k, k]
     rejected = count - int(accepted.sum())
     if rejected == count:
-        return skipped, rejected
+        return skipped, rejected, 0.0
     if rejected:
         keep = np.flatnonzero(accepted)
         HP = HP[keep]
         S = S[keep][:, keep]
         innovation = innovation[keep]
     # S is small and bounded below by R: its explicit inverse is well conditioned.
-    K = np.dot(HP.T, np.linalg.inv(S))
+    S_inv = np.linalg.inv(S)
+    K = np.dot(HP.T, S_inv)
+    nis = np.dot(innovation, np.dot(S_inv, innovation))
     x += np.dot(K, innovation)
     for a in range(m // 3):
         x[3 * a + 2] = wrap_one(x[3 * a + 2])
@@ -151,7 +155,7 @@ def update_ranges(x, P, first, second, z, variance, min_range, gate_threshold):
     for row in range(m):
         for col in range(m):
             P[row, col] += X[row, col] + X[col, row]
-    return skipped, rejected
+    return skipped, rejected, nis
 
 
 @numba.njit(cache=True)
@@ -173,7 +177,7 @@ def update_group_ranges(x, P, index, pairs, z, sigma, min_range, gate_threshold)
     """:func:`update_ranges` with ``pairs`` ``(P, 2)`` of UAV indices of the whole group
     (``index`` as in :func:`predict_group`) and the ranges' sigmas ``sigma`` ``(P,)``; a pair
     with a UAV dropped is left out. Returns the pairs left out so, then
-    :func:`update_ranges`'s skipped and rejected counts."""
+    :func:`update_ranges`'s skipped and rejected counts and normalized innovation squared."""
     first = np.empty(z.size, dtype=np.int64)
     second = np.empty(z.size, dtype=np.int64)
     kept = np.empty(z.size, dtype=np.bool_)
@@ -183,19 +187,19 @@ def update_group_ranges(x, P, index, pairs, z, sigma, min_range, gate_threshold)
         kept[k] = first[k] >= 0 and second[k] >= 0
     left_out = z.size - int(kept.sum())
     if left_out == z.size:
-        return left_out, 0, 0
+        return left_out, 0, 0, 0.0
     variance = sigma * sigma
     if left_out:
         first, second, z, variance = first[kept], second[kept], z[kept], variance[kept]
-    skipped, rejected = update_ranges(x, P, first, second, z, variance, min_range,
-                                      gate_threshold)
-    return left_out, skipped, rejected
+    skipped, rejected, nis = update_ranges(x, P, first, second, z, variance, min_range,
+                                           gate_threshold)
+    return left_out, skipped, rejected, nis
 
 
 @numba.njit(cache=True)
 def predict_and_update(x, P, speed, yaw_rate, dt, odometry_variance, state_noise, members,
                        index, pairs, z, sigma, min_range, gate_threshold):
     """:func:`predict_group`, then :func:`update_group_ranges`, in one call (a filter step of
-    the cooperative estimator); returns the latter's counts."""
+    the cooperative estimator); returns what the latter returns."""
     predict_group(x, P, speed, yaw_rate, dt, odometry_variance, state_noise, members, index)
     return update_group_ranges(x, P, index, pairs, z, sigma, min_range, gate_threshold)

@@ -218,7 +218,8 @@ class CooperativeEstimator:
         every UAV's position (at the tracked UAV's filter step) and its sigma relative to the
         tracked UAV (:meth:`crl_relative_sigma`), the ESS, each particle filter's position
         covariance (:meth:`cloud_covariance`), the ranges the tracked UAV's EKF has used and
-        rejected so far, and with estimated offsets its particle filter's estimate of every
+        rejected so far and its normalized innovation squared (summed, and the ranges it
+        covers), and with estimated offsets its particle filter's estimate of every
         UAV's offsets (:meth:`offsets`)."""
         t = self.tracked
         cloud = self.cloud_covariance()
@@ -229,7 +230,9 @@ class CooperativeEstimator:
                "pf_sigma_x_m": np.sqrt(cloud[:, 0, 0]), "pf_sigma_y_m": np.sqrt(cloud[:, 1, 1]),
                "pf_cov_xy_m2": cloud[:, 0, 1],
                "ranges_used": np.array(self._ranges_used.sum(), dtype=np.int64),
-               "rejected_ranges": np.array(self._ekf[t].rejected_ranges, dtype=np.int64)}
+               "rejected_ranges": np.array(self._ekf[t].rejected_ranges, dtype=np.int64),
+               "crl_nis_sum": np.array(self._ekf[t].nis_sum),
+               "crl_nis_ranges": np.array(self._ekf[t].nis_ranges, dtype=np.int64)}
         offsets = self.offsets()
         if offsets is not None:
             out.update(offsets)

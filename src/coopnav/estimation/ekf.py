@@ -99,6 +99,10 @@ class RangingEKF:
         Pairs left out because their predicted distance was below ``MIN_PREDICTED_RANGE_M``.
     rejected_ranges
         Ranges rejected by the innovation gate.
+    nis_sum, nis_ranges
+        The normalized innovation squared of every update so far, ``nu^T S^-1 nu``, summed,
+        and the ranges it covers (its degrees of freedom): for a consistent filter
+        ``nis_sum / nis_ranges`` is 1 on average.
     """
 
     def __init__(self, initial_poses: ArrayLike, sigma_v_mps: ArrayLike,
@@ -125,6 +129,8 @@ class RangingEKF:
                                 else float(chdtri(1.0, 1.0 - gate_probability)))
         self.skipped_pairs = 0
         self.rejected_ranges = 0
+        self.nis_sum = 0.0
+        self.nis_ranges = 0
         self.group_size = n
         self.members = np.arange(n)
         self._index = np.arange(n)
@@ -216,7 +222,7 @@ class RangingEKF:
         """
         ranges = _ranges(pairs, ranges_m, sigma_range_m)
         self._own_arrays()
-        self._count(*_ekf_kernels.update_group_ranges(
+        self._count(ranges[1].size, *_ekf_kernels.update_group_ranges(
             self.x, self.P, self._index, *ranges, MIN_PREDICTED_RANGE_M, self._gate_threshold))
 
     def track_error(self, sigma_v_mps: ArrayLike, sigma_yaw_rate_rps: ArrayLike,
@@ -257,7 +263,7 @@ class RangingEKF:
         odometry = self._odometry(speed_mps, yaw_rate_rps)
         ranges = _ranges(pairs, ranges_m, sigma_range_m)
         self._own_arrays()
-        self._count(*_ekf_kernels.predict_and_update(
+        self._count(ranges[1].size, *_ekf_kernels.predict_and_update(
             self.x, self.P, *odometry, float(dt_s), self._odometry_variance,
             _state_noise(state_noise), self.members, self._index, *ranges,
             MIN_PREDICTED_RANGE_M, self._gate_threshold))
@@ -313,11 +319,15 @@ class RangingEKF:
         return (_group_values(speed_mps, self.group_size),
                 _group_values(yaw_rate_rps, self.group_size))
 
-    def _count(self, left_out: int, skipped: int, rejected: int) -> None:
-        """Add a range update's counts: pairs left out for a UAV dropped or skipped for a
-        predicted distance too short, ranges rejected by the gate."""
+    def _count(self, given: int, left_out: int, skipped: int, rejected: int,
+               nis: float) -> None:
+        """Add a range update's counts: of the ``given`` pairs, those left out for a UAV
+        dropped or skipped for a predicted distance too short, the ranges rejected by the
+        gate, and the normalized innovation squared of the ranges used."""
         self.skipped_pairs += left_out + skipped
         self.rejected_ranges += rejected
+        self.nis_sum += nis
+        self.nis_ranges += given - left_out - skipped - rejected
 
     def _own_arrays(self) -> None:
         """Make ``x`` and ``P`` C-contiguous float64 arrays the kernels may write to (they
