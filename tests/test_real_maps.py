@@ -72,10 +72,13 @@ def test_a_survey_grid_with_holes_flies_to_finite_errors(survey_gxf, fill):
     assert np.isfinite(record.estimate).all()
     read = np.isfinite(record.magnetic_nt)
     if fill:
-        assert read.all()
+        assert read.all() and summary["readings_missing_s"] == 0
     else:
         # The lanes start in the hole along the west edge: no readings there, then readings.
         assert 0 < read.mean() < 1
+        # One reading a radio step (both at 5 Hz): the tracked UAV's missing ones, in s.
+        assert summary["readings_missing_s"] == pytest.approx((~read[:, 0]).sum() / 5.0)
+        assert 0 < summary["readings_missing_s"] < 60
     (note,) = map_notes(config, navigation_map)
     assert "kansas-survey.gxf" in note and "305 m from map.grid_altitude_m" in note
     assert ("filled (map.fill)" in note) == fill and "% holes (NaN)" in note
@@ -111,3 +114,18 @@ def test_a_truth_file_without_altitude_takes_the_grid_altitude(survey_gxf):
         update={"grid_altitude_m": None})})
     with pytest.raises(CoopnavError, match=r"map\.truth\.path .*set map\.grid_altitude_m"):
         build_world(bare, navigation_map, np.random.default_rng(0))
+
+
+def test_run_says_what_map_it_flies_first_and_how_long_without_readings(survey_gxf, tmp_path):
+    from cli_helpers import run
+
+    overrides = [arg for setting in [*FLIGHT, f"map.path='{survey_gxf}'",
+                                     "map.grid_altitude_m=305"] for arg in ("--set", setting)]
+    result = run("run", "--out", tmp_path / "run", *overrides)
+    assert result.exit_code == 0, result.output
+    lines = result.stderr.splitlines()
+    (first,) = [i for i, line in enumerate(lines) if line.startswith("map kansas-survey.gxf")]
+    (last,) = [i for i, line in enumerate(lines) if "without a magnetometer reading" in line]
+    # The note before the flight's progress lines end, the hole time after them.
+    assert first < last and any("flying" in line for line in lines[first + 1:last])
+    assert "holes (NaN) flown as they are" in lines[first]

@@ -78,6 +78,16 @@ def range_counts(record: TrialRecord) -> tuple[int, int]:
     return used, int(taken.sum()) - used
 
 
+def readings_missing_s(record: TrialRecord) -> float:
+    """How long the tracked UAV flew without a magnetometer reading where one was due (over a
+    map hole or off the map, or a dropout): the particle filter had no map information then,
+    s."""
+    sensors = record.config.sensors
+    due = record.radio_step_k % round(sensors.odometry_rate_hz / sensors.mag_rate_hz) == 0
+    missing = np.isnan(record.magnetic_nt[due, record.config.scenario.tracked_uav]).sum()
+    return float(missing / sensors.mag_rate_hz)
+
+
 def best_fit_rotation(estimate_xy: NDArray[np.float64], truth_xy: NDArray[np.float64]
                       ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The rotation of an estimated group shape against the true one, and what is left.
@@ -247,6 +257,7 @@ def summarize(record: TrialRecord) -> dict[str, Any]:
         else 0,
         "ranges_used": ranges_used,
         "ranges_lost": ranges_lost,
+        "readings_missing_s": readings_missing_s(record),
         "crl_nis_mean": float(record.crl_nis_sum[-1] / record.crl_nis_ranges[-1])
         if record.crl_nis_ranges.size and record.crl_nis_ranges[-1] else None,
         **final_offsets(record),

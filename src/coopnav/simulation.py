@@ -194,7 +194,8 @@ def run_trial(config: Config, seed: int | np.random.SeedSequence,
     measures the motion with noise and bias, and the estimator (and an open-loop dead
     reckoning, the baseline) propagate. Every radio step the scheduled pairs range, every
     magnetometer step the UAVs sample the truth map, and the estimator receives both.
-    ``progress(k, K)`` is called every :data:`PROGRESS_EVERY` steps.
+    ``progress(k, K)`` is called once the flight is set up (its checks passed; k = 0), then
+    every :data:`PROGRESS_EVERY` steps.
 
     BLAS runs on one thread meanwhile: the filters' matrices (3N x 3N) are too small for
     threads to pay, and BLAS threads compete with numba's for the cores (at N = 64 they made
@@ -267,6 +268,8 @@ def _fly(config: Config, seed: int | np.random.SeedSequence, navigation_map: Mag
     record.truth[0], record.estimate[0], record.dead_reckoning[0] = truth, initial, initial
     snapshot_steps = set(np.linspace(0, n_radio - 1, config.output.particle_snapshots)
                          .round().astype(int).tolist()) if n_radio else set()
+    if progress is not None:
+        progress(0, n_steps)
     for k in range(1, n_steps + 1):
         steer = steering(estimator.poses(), lanes.lane_y_m, config.controller, max_steer)
         speed = np.minimum(lanes.speed_mps(clock_s + (k - 1) * dt),

@@ -62,21 +62,31 @@ def run(
                      f"output.particle_snapshots={ANIMATION_FRAMES}"]
     config = resolve_config(config_file, preset, overrides)
     navigation_map = load_navigation_map(config.map)
+    notes = map_notes(config, navigation_map)
+
+    def show(bar: Any, task: Any, k: int, n: int) -> None:
+        # The map's note at the start, once the flight's checks have passed: a user error
+        # stays one line.
+        while notes:
+            typer.echo(notes.pop(0), err=True)
+        bar.update(task, completed=k, total=n)
+
     with interruptible() as caught:
         try:
             with progress_display() as bar:
                 task = bar.add_task("flying (steps)", total=None)
                 record = run_trial(config, seed, navigation_map,
-                                   progress=lambda k, n: bar.update(task, completed=k, total=n))
+                                   progress=functools.partial(show, bar, task))
         except KeyboardInterrupt:
             # A trial is written when it ends: what --out held stays as it was.
             typer.echo(f"coopnav: stopped by {caught.name} during the flight: nothing written "
                        f"to {out}; rerun with: {invocation.command}", err=True)
             raise typer.Exit(caught.exit_code) from None
-    # After the flight, whose checks come first: an error stays one line.
-    for note in map_notes(config, navigation_map):
-        typer.echo(note, err=True)
     summary = summarize(record)
+    if summary["readings_missing_s"] > 0:
+        typer.echo(f"the tracked UAV flew {summary['readings_missing_s']:g} s of "
+                   f"{config.scenario.duration_s:g} without a magnetometer reading (a map hole, "
+                   "off the map, a dropout): no map information then", err=True)
     written = write_run(record, summary, navigation_map, out)
     invocation.record(out, seed=seed)
     shown = {k: v for k, v in summary.items() if k not in ("config", "error_reported_at")}
