@@ -4,6 +4,7 @@ statistics."""
 import json
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
@@ -28,15 +29,37 @@ def test_a_resumed_batch_equals_a_one_shot_batch(dead_reckoning, tmp_path):
     assert _rows(tmp_path / "resumed") == _rows(tmp_path / "once")
 
 
-def test_missing_parts_are_run_again_and_nothing_is_duplicated(dead_reckoning, tmp_path):
+def test_missing_parts_are_restored_from_the_table_or_run_again(dead_reckoning, tmp_path):
     run_batch(dead_reckoning, 5, tmp_path, backend=SERIAL)
     expected = _rows(tmp_path)
     for trial in (1, 3):
         (tmp_path / "parts" / f"trial-{trial:06d}.parquet").unlink()
+    restored = run_batch(dead_reckoning, 5, tmp_path, backend=SERIAL)
+    assert (restored.ran, restored.skipped) == (0, 5)
+    assert _rows(tmp_path) == expected
+    # Gone from the parts and the table both (a kill before the table was rewritten): flown.
+    for trial in (1, 3):
+        (tmp_path / "parts" / f"trial-{trial:06d}.parquet").unlink()
+    table = pq.read_table(tmp_path / "trials.parquet")
+    kept = [trial not in (1, 3) for trial in table.column("trial").to_pylist()]
+    pq.write_table(table.filter(pa.array(kept)), tmp_path / "trials.parquet")
     again = run_batch(dead_reckoning, 5, tmp_path, backend=SERIAL)
     assert (again.ran, again.skipped) == (2, 3)
     assert _rows(tmp_path) == expected
     assert len(list((tmp_path / "parts").iterdir())) == 5
+
+
+def test_a_folder_moved_without_its_parts_resumes_from_its_table(dead_reckoning, tmp_path):
+    """What a committed results folder holds (the table, batch.json, config.toml, summary):
+    a rerun with more trials adds to it, as if it had never moved."""
+    import shutil
+
+    run_batch(dead_reckoning, 6, tmp_path / "once", backend=SERIAL)
+    run_batch(dead_reckoning, 4, tmp_path / "moved", backend=SERIAL)
+    shutil.rmtree(tmp_path / "moved" / "parts")
+    grown = run_batch(dead_reckoning, 6, tmp_path / "moved", backend=SERIAL)
+    assert (grown.ran, grown.skipped) == (2, 4)
+    assert _rows(tmp_path / "moved") == _rows(tmp_path / "once")
 
 
 def test_a_different_config_or_seed_in_the_same_folder_is_refused(dead_reckoning, tmp_path):

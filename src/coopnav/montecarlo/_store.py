@@ -2,7 +2,9 @@
 ``trials.parquet``, ``config.toml``, ``batch.json`` (what the folder holds), ``summary.json``
 and, when asked for, one netCDF time series per trial in ``timeseries/``. Every file is
 written atomically, so a killed batch leaves whole files only, and at most some hidden
-temporary files, which a resumed batch removes.
+temporary files, which a resumed batch removes. A folder moved without its parts (its
+``trials.parquet``, ``batch.json`` and ``config.toml`` committed, say) resumes from the
+table: its rows become parts again.
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ class TrialStore:
                         f"--out {self.folder}: holds trials of a different {what}; use a new "
                         "folder for this batch (or the same settings to resume)")
             self._remove_temporary_files()
+            self._restore_parts()
             return
         self.parts.mkdir(parents=True, exist_ok=True)
         write_text(self.folder / "config.toml", config_to_toml(config))
@@ -90,6 +93,19 @@ class TrialStore:
         summary = summarize_table(table)
         write_text(self.summary_path, json.dumps(summary, indent=2) + "\n")
         return summary
+
+    def _restore_parts(self) -> None:
+        """Write the part of every row of ``trials.parquet`` that has none."""
+        if not self.table_path.is_file():
+            return
+        self.parts.mkdir(parents=True, exist_ok=True)
+        finished = self.finished()
+        table = pq.read_table(self.table_path)
+        for i, trial in enumerate(table.column("trial").to_pylist()):
+            if trial not in finished:
+                row = table.slice(i, 1)
+                write_atomic(self.parts / f"trial-{trial:06d}.parquet",
+                             lambda tmp, row=row: pq.write_table(row, tmp))
 
     def _remove_temporary_files(self) -> None:
         for folder in (self.folder, self.parts, self.timeseries):
