@@ -1,14 +1,17 @@
 """How a result folder came to be: ``history.jsonl``, one line per command that wrote to it.
 
 Each line holds the exact command, when it started and ended, how long it took, the coopnav
-version and the host, so a report can say how to repeat the folder and what it cost.
+version (and the git commit of its source, when it runs from a checkout) and the host, so a
+report can say how to repeat the folder, with which code, and what it cost.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import platform
 import shlex
+import subprocess
 import sys
 import time
 from datetime import UTC, datetime
@@ -24,6 +27,20 @@ def command_line(argv: list[str] | None = None) -> str:
     """The command being run, as a shell line starting with ``coopnav``."""
     args = sys.argv[1:] if argv is None else argv
     return shlex.join(["coopnav", *args])
+
+
+@functools.cache
+def code_version() -> str | None:
+    """The git commit of coopnav's source, ``git describe --always --dirty`` (``-dirty``:
+    with changes not committed), when it runs from a git checkout; None otherwise (an
+    installed wheel, no git)."""
+    try:
+        done = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "describe",
+                               "--always", "--dirty", "--abbrev=12"],
+                              capture_output=True, text=True, timeout=10, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return done.stdout.strip() or None if done.returncode == 0 else None
 
 
 class Invocation:
@@ -44,6 +61,7 @@ class Invocation:
             "finished": datetime.now(UTC).isoformat(timespec="seconds"),
             "elapsed_s": round(time.perf_counter() - self._clock, 3),
             "coopnav_version": __version__,
+            "code": code_version(),
             "host": platform.node(),
             **extra,
         }
