@@ -9,6 +9,7 @@ table: its rows become parts again.
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -103,11 +104,14 @@ class TrialStore:
         table = pq.read_table(self.table_path)
         for i, trial in enumerate(table.column("trial").to_pylist()):
             if trial not in finished:
-                row = table.slice(i, 1)
                 write_atomic(self.parts / f"trial-{trial:06d}.parquet",
-                             lambda tmp, row=row: pq.write_table(row, tmp))
+                             functools.partial(_write_table, table.slice(i, 1)))
 
     def _remove_temporary_files(self) -> None:
         for folder in (self.folder, self.parts, self.timeseries):
             for path in folder.glob(TEMP_PATTERN):
                 path.unlink(missing_ok=True)
+
+
+def _write_table(table: pa.Table, path: Path) -> None:
+    pq.write_table(table, path)
