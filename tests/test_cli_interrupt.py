@@ -14,6 +14,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import coopnav.montecarlo
+import coopnav.montecarlo._trial
 from cli_helpers import run
 from coopnav.cli._progress import interruptible
 from coopnav.config import resolve_config
@@ -134,6 +135,31 @@ def test_an_interrupted_batch_consolidates_what_finished(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text()) == result.summary
     again = run_batch(dead_reckoning, 5, tmp_path, seed=3, backend=Backend(workers=1))
     assert (again.ran, again.skipped) == (3, 2)
+
+
+def test_an_interrupt_inside_compiled_code_stops_the_batch_and_fails_no_trial(tmp_path,
+                                                                            monkeypatch):
+    """numba turns a KeyboardInterrupt raised in a compiled function into a SystemError
+    caused by it: a batch flying its trials in this process stops, records no failure."""
+    dead_reckoning = resolve_config(None, "demo", SETTINGS)
+    flown = coopnav.montecarlo._trial.run_trial
+    calls = []
+
+    def interrupted_in_numba(config, seed, navigation_map):
+        calls.append(seed)
+        if len(calls) == 3:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as err:
+                raise SystemError("CPUDispatcher(<function f>) returned a result with an "
+                                  "exception set") from err
+        return flown(config, seed, navigation_map)
+
+    monkeypatch.setattr(coopnav.montecarlo._trial, "run_trial", interrupted_in_numba)
+    with pytest.raises(BatchInterrupted) as stopped:
+        run_batch(dead_reckoning, 5, tmp_path, seed=3, backend=Backend(workers=1))
+    assert (stopped.value.result.ran, stopped.value.result.summary["trials_failed"]) == (2, 0)
+    assert pq.read_table(tmp_path / "trials.parquet").column("trial").to_pylist() == [0, 1]
 
 
 def test_sigterm_reads_as_an_interrupt_only_inside():

@@ -87,6 +87,8 @@ def run_trial_row(task: TrialTask, single_threaded: bool = False) -> dict[str, A
         record = run_trial(task.config, task.seed, navigation_map)
         summary = summarize(record)
     except Exception as err:  # a failed trial is recorded, never stops the batch
+        if _interrupted(err):
+            raise KeyboardInterrupt from None
         row.update(wall_time_s=time.perf_counter() - started, filter_events=None,
                    error=f"{type(err).__name__}: {err}")
         return row
@@ -96,6 +98,17 @@ def run_trial_row(task: TrialTask, single_threaded: bool = False) -> dict[str, A
                 if key not in NOT_METRICS and _is_scalar(value)})
     row["error"] = None
     return row
+
+
+def _interrupted(err: BaseException) -> bool:
+    """Whether ``err`` came of a Ctrl-C: a compiled function (numba) interrupted raises a
+    ``SystemError`` caused by the ``KeyboardInterrupt``, which is a stop, not a failed trial."""
+    seen: BaseException | None = err
+    while seen is not None:
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
 
 
 def write_timeseries(record: TrialRecord, path: Path) -> Path:
