@@ -262,3 +262,41 @@ def test_report_of_unreadable_json_is_a_user_error(mc_dir: Path, tmp_path: Path,
         file.write("{not json\n")
     assert_user_error(run("report", folder), str(folder / broken), "not valid JSON")
     assert not (folder / "report.html").exists()
+
+
+def test_a_record_report_written_into_the_docs_keeps_its_notes_and_links(mc_dir: Path,
+                                                                          tmp_path: Path) -> None:
+    """The reproduction record's way: notes written by hand shown first, the Markdown
+    written beside the folder with its links relative to where it lies, a case's config
+    given as what differs from the first case's."""
+    docs = tmp_path / "docs"
+    folder = docs / "results" / "record"
+    study = _make_study(folder / "group-size", mc_dir, "group-size")
+    shutil.copytree(study / "n2", study / "n9")
+    config = study / "n9" / "config.toml"
+    config.write_text(re.sub(r"n_uavs = \d+", "n_uavs = 9", config.read_text(encoding="utf-8")),
+                      encoding="utf-8")
+    (folder / "notes.md").write_text("Why the map differs: *ours* is synthetic.\n\n"
+                                     "A second <paragraph>.\n", encoding="utf-8")
+    page_md = docs / "results.md"
+    result = run("report", folder, "--markdown", page_md)
+    assert result.exit_code == 0, result.output
+    assert result.stdout.splitlines() == [f"wrote {folder / 'report.html'}", f"wrote {page_md}"]
+    assert not (folder / "report.md").exists()
+    markdown = page_md.read_text(encoding="utf-8")
+    page = (folder / "report.html").read_text(encoding="utf-8")
+    assert markdown.index("## Notes\n\nWhy the map differs: *ours* is synthetic.") < \
+        markdown.index("## Study group-size")
+    assert "<p>A second &lt;paragraph&gt;.</p>" in page
+    assert _assert_links_exist(markdown, docs) == ["results/record/group-size/cdf.png",
+                                                   "results/record/group-size/cdf.svg"]
+    assert "n9/config.toml: the keys that differ from n2/config.toml:\n\n```\n" \
+        "scenario.n_uavs = 9\n```" in markdown
+
+
+def test_a_markdown_report_that_is_no_md_file_is_refused(mc_dir: Path, tmp_path: Path) -> None:
+    folder = _copy(mc_dir, tmp_path / "batch")
+    assert_user_error(run("report", folder, "--markdown", tmp_path / "report.txt"),
+                      "--markdown", "must be a .md file")
+    assert_user_error(run("report", folder, "--markdown", tmp_path / "no" / "report.md"),
+                      "in a folder that exists")

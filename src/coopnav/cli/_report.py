@@ -16,14 +16,18 @@ from coopnav.cli._app import Command, app, flag, output_path, user_errors
 def report(
     folder: Annotated[Path, typer.Argument(
         metavar="DIR", help="Folder written by coopnav run, mc or reproduce.")],
+    markdown: Annotated[Path | None, typer.Option(
+        "--markdown", help="Write the Markdown report here instead of DIR/report.md, its "
+        "links relative to where it lies.")] = None,
 ) -> None:
     """Write DIR/report.html (self-contained) and DIR/report.md of a folder's results.
 
-    The key results first, then tables, figures, comparison with the paper, time taken, the
-    command that repeats the folder, and the config."""
+    The key results first (after DIR/notes.md, when the folder has notes written by hand),
+    then tables, figures, comparison with the paper, time taken, the command that repeats
+    the folder, and the config."""
     from coopnav.report import write_report
 
-    for path in write_report(folder):
+    for path in write_report(folder, markdown):
         typer.echo(f"wrote {path}")
 
 

@@ -43,6 +43,14 @@ class Code:
 
 
 @dataclass(frozen=True)
+class Prose:
+    """Markdown written by hand (a folder's notes): verbatim in Markdown, its paragraphs as
+    plain text in HTML."""
+
+    text: str
+
+
+@dataclass(frozen=True)
 class Table:
     """Rows of text cells under column titles."""
 
@@ -67,7 +75,7 @@ class Figure:
     generated: bool = False
 
 
-Block = Heading | Paragraph | Caveat | Bullets | Code | Table | Figure
+Block = Heading | Paragraph | Caveat | Bullets | Code | Prose | Table | Figure
 
 
 def format_value(value: object) -> str:

@@ -6,7 +6,17 @@ import base64
 from collections.abc import Sequence
 from html import escape
 
-from coopnav.report._blocks import Block, Bullets, Caveat, Code, Figure, Heading, Paragraph, Table
+from coopnav.report._blocks import (
+    Block,
+    Bullets,
+    Caveat,
+    Code,
+    Figure,
+    Heading,
+    Paragraph,
+    Prose,
+    Table,
+)
 
 STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 62rem; margin: 2rem auto;
@@ -47,6 +57,9 @@ def _render(block: Block) -> str:
             pre = f"<pre><code>{escape(text)}</code></pre>"
             return pre if summary is None else (
                 f"<details><summary>{escape(summary)}</summary>\n{pre}\n</details>")
+        case Prose(text):
+            return "\n".join(f"<p>{escape(part.strip())}</p>"
+                             for part in text.strip().split("\n\n") if part.strip())
         case Table(columns, rows):
             head = "".join(f"<th>{escape(c)}</th>" for c in columns)
             body = "".join("<tr>" + "".join(f"<td>{escape(c)}</td>" for c in row) + "</tr>\n"

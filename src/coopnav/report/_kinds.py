@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import statistics
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -222,9 +223,11 @@ def _number(row: list[str], at: int) -> float | None:
 
 def _case_blocks(folder: Path, labels: list[str], level: int
                  ) -> tuple[list[Block], list[Block]]:
-    """The cases' trials and wall times; and their configs (folded in HTML)."""
+    """The cases' trials and wall times; and their configs (folded in HTML): the first
+    case's whole, every other's as the keys in which it differs from the first."""
     lines: list[str] = []
     configs: list[Block] = []
+    first: tuple[str, dict[str, Any]] | None = None
     for label in labels:
         case = folder / label
         if not (case / SUMMARY_FILE).is_file():
@@ -236,10 +239,40 @@ def _case_blocks(folder: Path, labels: list[str], level: int
             f"; mean trial wall time {format_seconds(statistics.fmean(trials.wall_time_s))}")
         lines.append(f"{label}: {summary.get('trials_done', 0)} trials done, "
                      f"{summary.get('trials_failed', 0)} failed{wall}")
-        if (case / "config.toml").is_file():
-            configs.append(Code(read_text(case / "config.toml"), summary=f"{label}/config.toml"))
+        if not (case / "config.toml").is_file():
+            continue
+        text = read_text(case / "config.toml")
+        leaves = _toml_leaves(text)
+        if first is None or leaves is None:
+            first = first or (None if leaves is None else (label, leaves))
+            configs.append(Code(text, summary=f"{label}/config.toml"))
+            continue
+        differ = [f"{key} = {value!r}" for key, value in leaves.items()
+                  if first[1].get(key, object()) != value]
+        configs.append(Code("\n".join(differ) or "(the same)",
+                            summary=f"{label}/config.toml: the keys that differ from "
+                            f"{first[0]}/config.toml"))
     blocks: list[Block] = [Heading("Cases", level), Bullets(lines)]
     return blocks, [Heading("Case configs", level), *configs] if configs else []
+
+
+def _toml_leaves(text: str) -> dict[str, Any] | None:
+    """The dotted keys of a TOML text and their values; None for a text that is not TOML
+    (shown whole)."""
+    try:
+        return _leaves(tomllib.loads(text))
+    except tomllib.TOMLDecodeError:
+        return None
+
+
+def _leaves(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            out.update(_leaves(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def all_blocks(folder: Path, root: Path, level: int) -> tuple[list[Block], list[Block]]:

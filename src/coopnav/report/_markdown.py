@@ -6,18 +6,29 @@ import re
 from collections.abc import Sequence
 from urllib.parse import quote
 
-from coopnav.report._blocks import Block, Bullets, Caveat, Code, Figure, Heading, Paragraph, Table
+from coopnav.report._blocks import (
+    Block,
+    Bullets,
+    Caveat,
+    Code,
+    Figure,
+    Heading,
+    Paragraph,
+    Prose,
+    Table,
+)
 
 #: Characters of plain text that Markdown would read as markup (emphasis, code, links, HTML).
 MARKUP = re.compile(r"[\\`*\[\]<>]")
 
 
-def render_markdown(blocks: Sequence[Block]) -> str:
-    """The Markdown text of ``blocks``; links are relative to the report's folder."""
-    return "\n\n".join(_render(block) for block in blocks) + "\n"
+def render_markdown(blocks: Sequence[Block], prefix: str = "") -> str:
+    """The Markdown text of ``blocks``; links are relative to the report's folder, or with
+    ``prefix`` (``"results/record/"``) before them, to a file that lies elsewhere."""
+    return "\n\n".join(_render(block, prefix) for block in blocks) + "\n"
 
 
-def _render(block: Block) -> str:
+def _render(block: Block, prefix: str) -> str:
     match block:
         case Heading(text, level):
             return f"{'#' * level} {_escape(text)}"
@@ -32,13 +43,17 @@ def _render(block: Block) -> str:
             fence = "`" * max(3, longest + 1)
             code = f"{fence}\n{text.rstrip()}\n{fence}"
             return code if summary is None else f"{_escape(summary)}:\n\n{code}"
+        case Prose(text):
+            return text.strip()
         case Table(columns, rows):
             lines = [_row(columns), _row(["---"] * len(columns)), *map(_row, rows)]
             return "\n".join(lines)
         case Figure(path, _, _, caption, twins):
-            links = ", ".join(f"[{twin.rsplit('/', 1)[-1]}]({quote(twin)})" for twin in twins)
+            links = ", ".join(f"[{twin.rsplit('/', 1)[-1]}]({quote(prefix + twin)})"
+                              for twin in twins)
             also = f" (also {links})" if links else ""
-            return f"![{_escape(caption)}]({quote(path)})\n\n*{_escape(caption)}*{also}"
+            return (f"![{_escape(caption)}]({quote(prefix + path)})\n\n*{_escape(caption)}*"
+                    f"{also}")
     raise TypeError(f"not a report block: {block!r}")
 
 

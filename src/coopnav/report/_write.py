@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from coopnav.atomic import write_atomic, write_text
 from coopnav.errors import CoopnavError
-from coopnav.report._blocks import Block, Figure, Heading, Paragraph
+from coopnav.report._blocks import Block, Figure, Heading, Paragraph, Prose
 from coopnav.report._html import render_html
 from coopnav.report._kinds import (
     all_blocks,
@@ -18,10 +19,13 @@ from coopnav.report._kinds import (
 from coopnav.report._markdown import render_markdown
 from coopnav.report._read import folder_kind
 from coopnav.report._repeat import repeat_commands
-from coopnav.report._sections import history_blocks
+from coopnav.report._sections import history_blocks, read_text
 
 REPORT_HTML = "report.html"
 REPORT_MD = "report.md"
+#: Notes written by hand in a folder (what its numbers mean, why they differ from the
+#: paper's), shown after the report's description.
+NOTES_FILE = "notes.md"
 #: What each kind of folder is, said at the top of its report.
 KIND_TEXT = {
     "run": "A run folder: one trial flown by coopnav run.",
@@ -54,14 +58,19 @@ def build_report(folder: Path) -> tuple[str, list[Block]]:
         body, tail = study_blocks(folder, folder, 2)
     else:
         body, tail = all_blocks(folder, folder, 2)
-    return title, [Heading(title, 1), Paragraph(description), *body,
+    notes: list[Block] = []
+    if (folder / NOTES_FILE).is_file():
+        notes = [Heading("Notes", 2), Prose(read_text(folder / NOTES_FILE))]
+    return title, [Heading(title, 1), Paragraph(description), *notes, *body,
                    *history_blocks(folder, 2, repeat_commands(folder, kind)),
                    Heading("The folder", 2), Paragraph(f"Folder: {folder.resolve()}"), *tail]
 
 
-def write_report(folder: Path) -> tuple[Path, Path]:
+def write_report(folder: Path, markdown: Path | None = None) -> tuple[Path, Path]:
     """Write ``folder/report.html`` (self-contained) and ``folder/report.md`` atomically, and
     the figures the report made for the Markdown to link; return the two report paths.
+    ``markdown``: write the Markdown there instead, its links relative to where it lies (a
+    page of the docs made from a results folder).
 
     Raises
     ------
@@ -70,12 +79,18 @@ def write_report(folder: Path) -> tuple[Path, Path]:
     """
     folder = Path(folder)
     title, blocks = build_report(folder)
+    markdown_path = folder / REPORT_MD if markdown is None else Path(markdown)
+    if markdown_path.suffix.lower() != ".md" or not markdown_path.parent.is_dir():
+        raise CoopnavError(f"--markdown {markdown_path}: must be a .md file in a folder that "
+                           "exists")
+    prefix = Path(os.path.relpath(folder.resolve(), markdown_path.parent.resolve())).as_posix()
+    prefix = "" if prefix == "." else prefix + "/"
     try:
         for block in blocks:
             if isinstance(block, Figure) and block.generated:
                 _write_bytes(folder / block.path, block.data)
         return (write_text(folder / REPORT_HTML, render_html(title, blocks)),
-                write_text(folder / REPORT_MD, render_markdown(blocks)))
+                write_text(markdown_path, render_markdown(blocks, prefix)))
     except OSError as err:
         raise CoopnavError(f"{folder}: cannot write the report ({err.strerror}); make the "
                            "folder writable") from None
