@@ -20,6 +20,7 @@ from coopnav.report._markdown import render_markdown
 from coopnav.report._read import study_folders
 
 RECORD = Path(__file__).resolve().parents[1] / "docs" / "results" / "record"
+RESULTS_MD = RECORD.parents[1] / "results.md"
 #: What a committed case folder holds (its parts are left out: they come back on a rerun).
 CASE_FILES = ("batch.json", "config.toml", "trials.parquet")
 
@@ -58,10 +59,10 @@ def assert_record_holds(study_folder: Path, tmp_path: Path) -> None:
         assert (study_folder / name).read_text() == (again / name).read_text(), name
 
 
-def report_text(folder: Path) -> str:
-    """The Markdown report of ``folder`` without its one machine-dependent line."""
+def report_text(folder: Path, prefix: str = "") -> str:
+    """The Markdown report of ``folder``, its links with ``prefix``."""
     _, blocks = build_report(folder)
-    return render_markdown(blocks).replace(str(folder.resolve()), "RECORD")
+    return render_markdown(blocks, prefix)
 
 
 @pytest.mark.parametrize("study_folder", _committed(), ids=lambda path: path.name)
@@ -70,10 +71,13 @@ def test_the_committed_tables_are_what_the_study_makes_of_the_committed_trials(
     assert_record_holds(study_folder, tmp_path)
 
 
-@pytest.mark.skipif(not (RECORD / REPORT_MD).is_file(), reason="no record committed yet")
-def test_the_committed_report_is_what_coopnav_report_makes_of_the_record():
-    committed = (RECORD / REPORT_MD).read_text(encoding="utf-8")
-    assert committed.replace(str(RECORD.resolve()), "RECORD") == report_text(RECORD)
+@pytest.mark.skipif(not _committed(), reason="no record committed yet")
+def test_results_md_is_what_coopnav_report_makes_of_the_record(monkeypatch):
+    """docs/results.md is ``coopnav report docs/results/record --markdown docs/results.md``,
+    run from the repository's root."""
+    monkeypatch.chdir(RECORD.parents[2])
+    assert RESULTS_MD.read_text(encoding="utf-8") == report_text(
+        Path("docs/results/record"), "results/record/")
 
 
 def test_the_checks_catch_a_table_that_is_not_the_trials(tmp_path):
@@ -86,8 +90,7 @@ def test_the_checks_catch_a_table_that_is_not_the_trials(tmp_path):
     write_report(record)
     folder = record / "distance-error"
     assert_record_holds(folder, tmp_path / "first")
-    committed = (record / REPORT_MD).read_text(encoding="utf-8")
-    assert committed.replace(str(record.resolve()), "RECORD") == report_text(record)
+    assert (record / REPORT_MD).read_text(encoding="utf-8") == report_text(record)
 
     table = folder / "table.csv"
     table.write_text(table.read_text().replace("0.6", "0.7", 1))

@@ -31,7 +31,8 @@ KIND_TEXT = {
     "run": "A run folder: one trial flown by coopnav run.",
     "mc": "A Monte Carlo folder: a batch of trials flown by coopnav mc.",
     "study": "A study folder: one of the paper's studies, reproduced by coopnav reproduce.",
-    "all": "A folder of studies: the paper's studies, reproduced by coopnav reproduce all.",
+    "all": "A folder of studies: the paper's studies, each reproduced by coopnav reproduce "
+           "into a subfolder (as reproduce all does).",
 }
 
 
@@ -63,7 +64,12 @@ def build_report(folder: Path) -> tuple[str, list[Block]]:
         notes = [Heading("Notes", 2), Prose(read_text(folder / NOTES_FILE))]
     return title, [Heading(title, 1), Paragraph(description), *notes, *body,
                    *history_blocks(folder, 2, repeat_commands(folder, kind)),
-                   Heading("The folder", 2), Paragraph(f"Folder: {folder.resolve()}"), *tail]
+                   Heading("The folder", 2), Paragraph(f"Folder: {_shown(folder)}"), *tail]
+
+
+def _shown(folder: Path) -> str:
+    """The folder as the command named it, or in full where it named none (``.``)."""
+    return str(folder.resolve() if folder.parts == () else folder)
 
 
 def write_report(folder: Path, markdown: Path | None = None) -> tuple[Path, Path]:
