@@ -42,7 +42,9 @@ def test_mc_says_what_the_folder_holds_and_what_was_asked(tmp_path):
     assert _mc(tmp_path, 2) == (f"3 trials on disk, 2 asked: nothing to run; the folder's "
                                 f"summary covers 3: 3 done, 0 failed in {tmp_path}/")
     assert _mc(tmp_path, 3) == f"0 trials run, 3 on disk already; 3 done, 0 failed in {tmp_path}/"
+    # Gone from the parts and the table (which would bring the part back): flown again.
     (tmp_path / "parts" / "trial-000000.parquet").unlink()
+    (tmp_path / "trials.parquet").unlink()
     assert _mc(tmp_path, 1) == (f"1 trials run, 0 on disk already, of 1 asked; the folder's "
                                 f"summary covers all 3 on disk: 3 done, 0 failed in "
                                 f"{tmp_path}/")

@@ -96,12 +96,16 @@ class TrialStore:
         return summary
 
     def _restore_parts(self) -> None:
-        """Write the part of every row of ``trials.parquet`` that has none."""
+        """Write the part of every row of ``trials.parquet`` that has none (a table that
+        cannot be read adds nothing: the parts are what a batch holds)."""
         if not self.table_path.is_file():
+            return
+        try:
+            table = pq.read_table(self.table_path)
+        except (pa.ArrowException, OSError):
             return
         self.parts.mkdir(parents=True, exist_ok=True)
         finished = self.finished()
-        table = pq.read_table(self.table_path)
         for i, trial in enumerate(table.column("trial").to_pylist()):
             if trial not in finished:
                 write_atomic(self.parts / f"trial-{trial:06d}.parquet",
