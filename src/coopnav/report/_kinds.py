@@ -8,6 +8,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from coopnav.config._section import leaves
 from coopnav.provenance import HISTORY_FILE
 from coopnav.report._blocks import (
     Block,
@@ -260,19 +261,9 @@ def _toml_leaves(text: str) -> dict[str, Any] | None:
     """The dotted keys of a TOML text and their values; None for a text that is not TOML
     (shown whole)."""
     try:
-        return _leaves(tomllib.loads(text))
+        return leaves(tomllib.loads(text))
     except tomllib.TOMLDecodeError:
         return None
-
-
-def _leaves(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, dict) and value:
-            out.update(_leaves(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
 
 
 def all_blocks(folder: Path, root: Path, level: int) -> tuple[list[Block], list[Block]]:
