@@ -184,7 +184,7 @@ def test_study_report_holds_table_comparison_figures_and_cases(mc_dir: Path,
     assert "<tr><td>9</td><td>n/a</td><td>n/a</td><td>30.3</td><td>a|b</td></tr>" in page
     assert "| 9 | n/a | n/a | 30.3 | a\\|b |" in markdown
     assert ("<tr><td>2</td><td>mean_m</td><td>12.5</td><td>10</td><td>2.5</td>"
-            "<td>1.25</td></tr>") in page
+            "<td>1.25</td><td>n/a</td><td>n/a</td></tr>") in page
     assert "<tr><td>9</td><td>mean_m</td><td>n/a</td><td>30.3</td><td>n/a</td>" in page
     assert _embedded(page) == [("image/png", (folder / "cdf.png").read_bytes())]
     assert _assert_links_exist(markdown, folder) == ["cdf.png", "cdf.svg"]

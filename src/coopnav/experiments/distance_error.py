@@ -32,12 +32,15 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             "n_uavs": n,
             "trials": summary["trials_done"],
             "measured_m": metric_stat(summary, "distance_error_measured_m"),
+            "measured_std_m": metric_stat(summary, "distance_error_measured_m", "std"),
             "paper_measured_m": PAPER_MEASURED_M[n],
             "unmeasured_m": metric_stat(summary, "distance_error_unmeasured_m"),
+            "unmeasured_std_m": metric_stat(summary, "distance_error_unmeasured_m", "std"),
             "paper_unmeasured_m": PAPER_UNMEASURED_M[n],
         })
-    note = ("CRL inter-UAV distance error, per trial averaged over time and pairs, mean over "
-            "trials. paper_*: Yang et al., 2020, Table 3 (docs/method.md section 6).")
+    note = ("CRL inter-UAV distance error, per trial averaged over time and pairs, mean "
+            "(measured_m, unmeasured_m) and std (*_std_m) over trials. paper_*: Yang et "
+            "al., 2020, Table 3 (docs/method.md section 6).")
     return write_tables(rows, out_dir, "CRL distance error (m)", note)
 
 

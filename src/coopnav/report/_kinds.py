@@ -24,6 +24,7 @@ from coopnav.report._blocks import (
     format_value,
 )
 from coopnav.report._captions import histogram_caption
+from coopnav.report._paper import comparison_blocks
 from coopnav.report._read import (
     BATCH_FILE,
     STUDY_FILE,
@@ -56,8 +57,6 @@ KEY_METRICS = {
 }
 #: The histogram of a batch's position error, written beside the report for report.md.
 HISTOGRAM_FILE = "report-histogram.png"
-#: Prefix of a study table's columns that hold the paper's values.
-PAPER_PREFIX = "paper_"
 
 
 def run_blocks(folder: Path, root: Path, level: int) -> tuple[list[Block], list[Block]]:
@@ -179,7 +178,7 @@ def _table_blocks(folder: Path, level: int, caveat: str | None) -> list[Block]:
     header, *rows = read_csv(path) or [[]]
     blocks.append(Table(header, [[format_cell(cell) for cell in row] for row in rows]))
     return [*blocks, Heading("Comparison with the paper", level), *warning,
-            *_comparison(header, rows)]
+            *comparison_blocks(header, rows)]
 
 
 def _table_title(path: Path) -> tuple[str, str]:
@@ -190,36 +189,6 @@ def _table_title(path: Path) -> tuple[str, str]:
     title = " ".join(line.lstrip("#").strip() for line in head if line.startswith("#"))
     note = " ".join(line.strip() for line in head if line.strip() and not line.startswith("#"))
     return title, note
-
-
-def _comparison(header: list[str], rows: list[list[str]]) -> list[Block]:
-    """Each of our columns next to its ``paper_*`` column, with difference and ratio."""
-    pairs = [(header.index(name.removeprefix(PAPER_PREFIX)), i, name.removeprefix(PAPER_PREFIX))
-             for i, name in enumerate(header)
-             if name.startswith(PAPER_PREFIX) and name.removeprefix(PAPER_PREFIX) in header]
-    if not pairs:
-        return [Paragraph("The table has no paper_* columns to compare with.")]
-    lines = [[format_cell(row[0]), name, *_against(_number(row, ours_at), _number(row, paper_at))]
-             for row in rows for ours_at, paper_at, name in pairs]
-    return [Paragraph("Ours against the paper's values (the table's paper_* columns), row by "
-                      "row:"),
-            Table([header[0], "quantity", "ours", "paper", "ours - paper", "ours / paper"],
-                  lines)]
-
-
-def _against(ours: float | None, paper: float | None) -> list[str]:
-    """Cells ours, paper, their difference and their ratio (n/a where undefined)."""
-    if ours is None or paper is None:
-        return [format_value(ours), format_value(paper), "n/a", "n/a"]
-    ratio = format_value(ours / paper) if paper else "n/a"
-    return [format_value(ours), format_value(paper), format_value(ours - paper), ratio]
-
-
-def _number(row: list[str], at: int) -> float | None:
-    try:
-        return float(row[at])
-    except (IndexError, ValueError):
-        return None
 
 
 def _case_blocks(folder: Path, labels: list[str], level: int
