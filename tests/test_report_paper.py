@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from coopnav.report._blocks import Table
-from coopnav.report._paper import comparison_blocks, spread_column
+from coopnav.report._paper import comparison_blocks, spread_column, trials_column
 
 HEADER = ["n_uavs", "trials", "mean_m", "paper_mean_m", "std_m", "paper_std_m",
           "measured_m", "measured_std_m", "paper_measured_m"]
@@ -27,6 +27,16 @@ def _lines(header: list[str], rows: list[list[str]]) -> dict[tuple[str, str], li
     ("dr_std_m", "dr_std_m"), ("measured_m", "measured_std_m"), ("rmse", "rmse_std")])
 def test_each_column_finds_its_spread(name, spread):
     assert spread_column(name) == spread
+
+
+def test_a_column_naming_a_case_takes_that_case_s_trials():
+    header = ["n_uavs", "trials_305m", "mean_305m_m", "std_305m_m", "paper_mean_305m_m",
+              "trials_3050m", "mean_3050m_m"]
+    assert trials_column("mean_305m_m", header) == "trials_305m"
+    assert trials_column("mean_3050m_m", header) == "trials_3050m"
+    assert trials_column("mean_m", header) == "trials"
+    lines = _lines(header, [["4", "25", "12", "3", "10", "25", "30"]])
+    assert float(lines["4", "mean_305m_m"][4]) == pytest.approx(2 * 3 / 5, rel=1e-5)
 
 
 def test_the_error_is_that_of_two_independent_means_and_deviations():

@@ -84,6 +84,8 @@ def test_sensitivity_table_marks_the_baseline_and_the_paper_verdict(tmp_path: Pa
         stats = result.summaries[label]["metrics"]["mean_position_error_m"]
         assert float(row["mean_m"]) == stats["mean"]
         assert float(row["p95_m"]) == stats["p95"]
+        assert float(row["ratio_to_baseline"]) == pytest.approx(
+            stats["mean"] / float(rows[0]["mean_m"]), rel=1e-12)
     _check_figure(tmp_path, "cdf")
 
 

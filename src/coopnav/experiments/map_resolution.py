@@ -13,7 +13,7 @@ from coopnav.experiments._spec import (
     register,
     write_tables,
 )
-from coopnav.experiments.group_size import PAPER_MEAN_M
+from coopnav.experiments.group_size import PAPER_MEAN_M, PAPER_STD_M
 
 SIZES = (1, 4, 8, 16)
 #: Map altitudes, m: the paper's map and the map continued up tenfold. The authors' code
@@ -45,6 +45,7 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
         a, b = row[f"mean_{low:g}m_m"], row[f"mean_{high:g}m_m"]
         row["ratio"] = b / a if isinstance(a, float) and isinstance(b, float) and a else None
         row[f"paper_mean_{low:g}m_m"] = PAPER_MEAN_M[n]
+        row[f"paper_std_{low:g}m_m"] = PAPER_STD_M[n]
         rows.append(row)
     note = ("Error of the tracked UAV averaged over the flight, over trials, with the map at "
             f"{low:g} m and continued up to {high:g} m (the UAVs fly at the map's altitude); "

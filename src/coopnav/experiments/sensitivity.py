@@ -50,23 +50,31 @@ def sweep_report(sweep: Sweep) -> Report:
 
     def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
         rows = []
+        base = sweep.label(sweep.baseline)
+        base_mean = (metric_stat(read_summary(folders[base]), "mean_position_error_m")
+                     if base in folders else None)
         for value in sweep.values:
             label = sweep.label(value)
             if label not in folders:
                 continue
             summary = read_summary(folders[label])
+            mean = metric_stat(summary, "mean_position_error_m")
             rows.append({
                 sweep.quantity: value,
                 "baseline": "yes" if value == sweep.baseline else "",
                 "trials": summary["trials_done"],
-                "mean_m": metric_stat(summary, "mean_position_error_m"),
+                "mean_m": mean,
                 "std_m": metric_stat(summary, "mean_position_error_m", "std"),
                 "median_m": metric_stat(summary, "mean_position_error_m", "median"),
                 "p95_m": metric_stat(summary, "mean_position_error_m", "p95"),
+                "ratio_to_baseline": (mean / base_mean if mean is not None and base_mean
+                                      else None),
                 "dr_mean_m": metric_stat(summary, "dr_mean_position_error_m"),
                 "paper": "degraded" if value in sweep.degraded else "tolerated",
             })
-        note = (f"N = {N_UAVS}; error of the tracked UAV averaged over the flight, over trials. "
+        note = (f"N = {N_UAVS}; error of the tracked UAV averaged over the flight, over trials; "
+                "ratio_to_baseline: mean over the baseline value's mean (trial i of every value "
+                "flies from the same seed). "
                 f"paper: the paper's verdict (Yang et al., 2020, sec. V; docs/method.md "
                 f"section 6): the "
                 f"method tolerated every value but {_listed(sweep)}.")

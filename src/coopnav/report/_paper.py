@@ -25,7 +25,8 @@ EXPLANATION = (
     f"{ERROR_SIGMAS:g} x MC error: {ERROR_SIGMAS:g} standard errors of the difference, from "
     "the spread over trials the table gives (a mean's column q has its spread in q's "
     "std column: std_m for mean_m, dr_std_m for dr_mean_m, measured_std_m for measured_m): "
-    f"ours over the row's trials and the paper's over its {PAPER_TRIALS} where it gives one "
+    f"ours over the row's trials (its trials column, or trials_X for a column naming X) "
+    f"and the paper's over its {PAPER_TRIALS} where it gives one "
     "(a standard deviation's own error taken as that of a normal sample); n/a where the "
     "table has no spread. beyond: whether the difference is larger, so that the trials "
     "alone do not explain it.")
@@ -60,6 +61,13 @@ def spread_column(name: str) -> str:
     return f"{stem}_std_{unit}" if stem else f"{name}_std"
 
 
+def trials_column(name: str, header: list[str]) -> str:
+    """The column holding the trial count of column ``name``: ``trials_<part>`` for a part
+    of the name that has one (``mean_305m_m``: ``trials_305m``), else ``trials``."""
+    return next((f"trials_{part}" for part in name.split("_")
+                 if f"trials_{part}" in header), "trials")
+
+
 def standard_error(name: str, spread: float, trials: float) -> float:
     """Standard error over ``trials`` of column ``name``'s statistic: a mean's
     ``spread / sqrt(trials)``; a standard deviation's ``spread / sqrt(2 (trials - 1))``."""
@@ -85,7 +93,8 @@ def _against(cells: dict[str, str], name: str) -> list[str]:
 
 def _difference_error(cells: dict[str, str], name: str) -> float | None:
     """Standard error of ours - paper; None without our spread or trial count."""
-    spread, trials = _number(cells.get(spread_column(name))), _number(cells.get("trials"))
+    spread, trials = _number(cells.get(spread_column(name))), _number(cells.get(
+        trials_column(name, list(cells))))
     if spread is None or trials is None or trials < 1:
         return None
     variance = standard_error(name, spread, trials) ** 2
