@@ -37,6 +37,7 @@ from coopnav.report._read import (
 from coopnav.report._repeat import repeat_commands
 from coopnav.report._scale import scale_caveat, study_scale
 from coopnav.report._sections import config_blocks, figure_blocks, history_blocks, read_text
+from coopnav.report._side_by_side import side_by_side_blocks
 
 #: Statistics of a metric in a batch's ``summary.json``, in table order.
 STATISTICS = ("count", "mean", "std", "median", "p5", "p25", "p75", "p95")
@@ -236,9 +237,10 @@ def _toml_leaves(text: str) -> dict[str, Any] | None:
 
 
 def all_blocks(folder: Path, root: Path, level: int) -> tuple[list[Block], list[Block]]:
-    """Every study folder in ``folder``, one section each, its table first; and the case
-    configs of every study, for the end."""
-    blocks: list[Block] = []
+    """The studies flown in several folders side by side, then every study folder in
+    ``folder``, one section each, its table first; and the case configs of every study, for
+    the end."""
+    blocks: list[Block] = side_by_side_blocks(study_folders(folder), level)
     tail: list[Block] = []
     for sub in study_folders(folder):
         name = str(read_json(sub / STUDY_FILE).get("study", sub.name))
