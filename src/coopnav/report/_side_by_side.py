@@ -1,11 +1,12 @@
 """Folders that fly one study in different ways (another filter, another mode), side by side.
 
 Trial ``i`` of a case flies from child ``i`` of the root seed in every folder of the same
-study and seed: the same flight, the same sensors. So the folders are compared trial by
-trial: per case, each folder's mean error and its difference from a reference folder over the
-trials both hold, whose Monte Carlo error is that of the mean of the per-trial differences.
-The flights' own spread cancels out of it, so it is much smaller than that of two independent
-means.
+study and seed: the same lanes, sensor noise and biases (the flights differ only as far as
+the UAVs steer on their own estimates, docs/method.md section 5). So the folders are compared
+trial by trial: per case, each folder's mean error and its difference from a reference
+folder over the trials both hold, whose Monte Carlo error is that of the mean of the
+per-trial differences. The flights' own spread cancels out of it, so it is much smaller than
+that of two independent means.
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ METRIC = "mean_position_error_m"
 
 EXPLANATION = (
     "Each case of the folders below flies the same flights (trial i from child i of the same "
-    "root seed). mean_m: the folder's mean over its trials of the tracked UAV's "
+    "root seed: the same lanes, noise and biases; the paths differ only as far as the UAVs "
+    "steer on their own estimates). mean_m: the folder's mean over its trials of the tracked UAV's "
     "flight-averaged position error, as in its table. paired: the trials both it and the "
     "reference hold; minus_reference_m: the mean over them of its error minus the "
     f"reference's, trial by trial; {ERROR_SIGMAS:g} x MC error: {ERROR_SIGMAS:g} standard "
