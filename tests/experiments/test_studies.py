@@ -89,6 +89,16 @@ def test_sensitivity_table_marks_the_baseline_and_the_paper_verdict(tmp_path: Pa
     _check_figure(tmp_path, "cdf")
 
 
+def test_the_ratio_to_the_baseline_is_over_the_trials_both_hold() -> None:
+    """A linked baseline may hold more trials than a value: the ratio is taken over the
+    value's trials only, the same flights on both sides."""
+    base = {0: 10.0, 1: 20.0, 2: 30.0, 3: 100.0}
+    assert se.paired_ratio({0: 12.0, 1: 18.0, 2: 36.0}, base) == pytest.approx(66.0 / 60.0)
+    assert se.paired_ratio({1: 30.0, 5: 1.0}, base) == pytest.approx(1.5)
+    assert se.paired_ratio({5: 1.0}, base) is None
+    assert se.paired_ratio({0: 1.0}, {0: 0.0}) is None
+
+
 def test_map_resolution_table_ratio_and_boxes(tmp_path: Path) -> None:
     labels = [mr.case_label(305.0, 1), mr.case_label(3050.0, 1)]
     result = run_study(STUDIES["map-resolution"], 2, tmp_path, 0, Backend(workers=1),

@@ -177,13 +177,14 @@ def read_summary(folder: Path) -> dict[str, Any]:
 
 def metric_values(folder: Path, metric: str) -> NDArray[np.float64]:
     """Per-trial values of ``metric`` in a batch folder, failed trials and gaps left out."""
-    table = pq.read_table(folder / "trials.parquet")
-    if metric not in table.column_names:
-        return np.empty(0)
-    values = table.column(metric).to_numpy(zero_copy_only=False).astype(np.float64)
-    errors = table.column("error").to_pylist()
-    ok = np.array([error is None for error in errors], dtype=bool)
-    return values[ok & np.isfinite(values)]
+    return np.array(list(trial_metric(folder, metric).values()), dtype=np.float64)
+
+
+def trial_metric(folder: Path, metric: str) -> dict[int, float]:
+    """:func:`metric_values` by trial number."""
+    from coopnav.montecarlo import metric_by_trial
+
+    return metric_by_trial(pq.read_table(folder / "trials.parquet"), metric)
 
 
 def _case_progress(progress: Callable[[str, BatchProgress], None],

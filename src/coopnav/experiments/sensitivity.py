@@ -14,11 +14,14 @@ from coopnav.experiments._spec import (
     metric_stat,
     read_summary,
     register,
+    trial_metric,
     write_tables,
 )
 
 #: Group size of every sensitivity sweep (the paper's baseline).
 N_UAVS = 8
+#: The per-trial error the sweep's table gives.
+METRIC = "mean_position_error_m"
 
 
 @dataclass(frozen=True)
@@ -51,30 +54,28 @@ def sweep_report(sweep: Sweep) -> Report:
     def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
         rows = []
         base = sweep.label(sweep.baseline)
-        base_mean = (metric_stat(read_summary(folders[base]), "mean_position_error_m")
-                     if base in folders else None)
+        base_errors = trial_metric(folders[base], METRIC) if base in folders else {}
         for value in sweep.values:
             label = sweep.label(value)
             if label not in folders:
                 continue
             summary = read_summary(folders[label])
-            mean = metric_stat(summary, "mean_position_error_m")
             rows.append({
                 sweep.quantity: value,
                 "baseline": "yes" if value == sweep.baseline else "",
                 "trials": summary["trials_done"],
-                "mean_m": mean,
-                "std_m": metric_stat(summary, "mean_position_error_m", "std"),
-                "median_m": metric_stat(summary, "mean_position_error_m", "median"),
-                "p95_m": metric_stat(summary, "mean_position_error_m", "p95"),
-                "ratio_to_baseline": (mean / base_mean if mean is not None and base_mean
-                                      else None),
+                "mean_m": metric_stat(summary, METRIC),
+                "std_m": metric_stat(summary, METRIC, "std"),
+                "median_m": metric_stat(summary, METRIC, "median"),
+                "p95_m": metric_stat(summary, METRIC, "p95"),
+                "ratio_to_baseline": paired_ratio(trial_metric(folders[label], METRIC),
+                                                  base_errors),
                 "dr_mean_m": metric_stat(summary, "dr_mean_position_error_m"),
                 "paper": "degraded" if value in sweep.degraded else "tolerated",
             })
         note = (f"N = {N_UAVS}; error of the tracked UAV averaged over the flight, over trials; "
-                "ratio_to_baseline: mean over the baseline value's mean (trial i of every value "
-                "flies from the same seed). "
+                "ratio_to_baseline: mean over the baseline value's mean, both over the trials "
+                "both hold (trial i of every value flies from the same seed). "
                 f"paper: the paper's verdict (Yang et al., 2020, sec. V; docs/method.md "
                 f"section 6): the "
                 f"method tolerated every value but {_listed(sweep)}.")
@@ -85,6 +86,14 @@ def sweep_report(sweep: Sweep) -> Report:
                                           baseline=sweep.label(sweep.baseline))
 
     return report
+
+
+def paired_ratio(errors: dict[int, float], base: dict[int, float]) -> float | None:
+    """Mean of ``errors`` over the mean of ``base``, both over the trials both hold; None
+    where they hold none or the base's mean is 0."""
+    common = sorted(set(errors) & set(base))
+    base_mean = sum(base[t] for t in common) / len(common) if common else 0.0
+    return sum(errors[t] for t in common) / len(common) / base_mean if base_mean else None
 
 
 def _listed(sweep: Sweep) -> str:

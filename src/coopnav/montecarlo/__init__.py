@@ -4,7 +4,7 @@ from coopnav.montecarlo._backends import Backend, worker_session
 from coopnav.montecarlo._dataset import load_dataset
 from coopnav.montecarlo._engine import BatchProgress, BatchResult, run_batch, trial_seeds
 from coopnav.montecarlo._store import TrialStore
-from coopnav.montecarlo._summary import summarize_table
+from coopnav.montecarlo._summary import metric_by_trial, summarize_table
 from coopnav.montecarlo._trial import config_sha256
 
 __all__ = [
@@ -14,6 +14,7 @@ __all__ = [
     "TrialStore",
     "config_sha256",
     "load_dataset",
+    "metric_by_trial",
     "run_batch",
     "summarize_table",
     "trial_seeds",

@@ -36,6 +36,21 @@ def summarize_table(table: pa.Table) -> dict[str, Any]:
             "metrics": metrics}
 
 
+def metric_by_trial(table: pa.Table, metric: str) -> dict[int, float]:
+    """``metric`` by trial number over the trials that did not fail, missing values left
+    out, in table order; empty where the table has no such column."""
+    if metric not in table.column_names:
+        return {}
+    trials = (table.column("trial").to_pylist() if "trial" in table.column_names
+              else list(range(table.num_rows)))
+    errors = (table.column("error").to_pylist() if "error" in table.column_names
+              else [None] * table.num_rows)
+    values = table.column(metric).to_numpy(zero_copy_only=False).astype(np.float64)
+    return {int(trial): float(value) for trial, value, error in zip(trials, values, errors,
+                                                                    strict=True)
+            if error is None and np.isfinite(value)}
+
+
 def _statistics(values: np.ndarray) -> dict[str, float | int | None]:
     if values.size == 0:
         return {"count": 0, "mean": None, "std": None, "median": None,

@@ -105,6 +105,8 @@ def trial_values(case: Path) -> dict[int, float]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    from coopnav.montecarlo import metric_by_trial
+
     path = case / TRIALS_FILE
     if not path.is_file():
         return {}
@@ -112,10 +114,4 @@ def trial_values(case: Path) -> dict[int, float]:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException) as err:
         raise CoopnavError(f"{path}: not a readable Parquet table ({err}); {REWRITE}") from None
-    columns = table.to_pydict()
-    if METRIC not in columns or "trial" not in columns:
-        return {}
-    errors = columns.get("error", [None] * table.num_rows)
-    return {int(trial): float(value) for trial, value, error
-            in zip(columns["trial"], columns[METRIC], errors, strict=True)
-            if error is None and isinstance(value, int | float) and math.isfinite(value)}
+    return metric_by_trial(table, METRIC)
