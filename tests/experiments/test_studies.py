@@ -13,7 +13,7 @@ from coopnav.experiments import STUDIES, run_study
 from coopnav.experiments import map_resolution as mr
 from coopnav.experiments import schedule as sc
 from coopnav.experiments import sensitivity as se
-from coopnav.experiments._spec import BASE_PRESET, case_overrides, metric_values
+from coopnav.experiments._spec import BASE_PRESET, case_overrides, metric_values, paired_ratio
 from coopnav.montecarlo import Backend
 from coopnav.world import load_navigation_map
 
@@ -93,10 +93,10 @@ def test_the_ratio_to_the_baseline_is_over_the_trials_both_hold() -> None:
     """A linked baseline may hold more trials than a value: the ratio is taken over the
     value's trials only, the same flights on both sides."""
     base = {0: 10.0, 1: 20.0, 2: 30.0, 3: 100.0}
-    assert se.paired_ratio({0: 12.0, 1: 18.0, 2: 36.0}, base) == pytest.approx(66.0 / 60.0)
-    assert se.paired_ratio({1: 30.0, 5: 1.0}, base) == pytest.approx(1.5)
-    assert se.paired_ratio({5: 1.0}, base) is None
-    assert se.paired_ratio({0: 1.0}, {0: 0.0}) is None
+    assert paired_ratio({0: 12.0, 1: 18.0, 2: 36.0}, base) == pytest.approx(66.0 / 60.0)
+    assert paired_ratio({1: 30.0, 5: 1.0}, base) == pytest.approx(1.5)
+    assert paired_ratio({5: 1.0}, base) is None
+    assert paired_ratio({0: 1.0}, {0: 0.0}) is None
 
 
 def test_map_resolution_table_ratio_and_boxes(tmp_path: Path) -> None:

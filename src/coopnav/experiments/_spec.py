@@ -187,6 +187,14 @@ def trial_metric(folder: Path, metric: str) -> dict[int, float]:
     return metric_by_trial(pq.read_table(folder / "trials.parquet"), metric)
 
 
+def paired_ratio(errors: dict[int, float], base: dict[int, float]) -> float | None:
+    """Mean of ``errors`` over the mean of ``base``, both over the trials both hold; None
+    where they hold none or the base's mean is 0."""
+    common = sorted(set(errors) & set(base))
+    base_mean = sum(base[t] for t in common) / len(common) if common else 0.0
+    return sum(errors[t] for t in common) / len(common) / base_mean if base_mean else None
+
+
 def _case_progress(progress: Callable[[str, BatchProgress], None],
                    label: str) -> Callable[[BatchProgress], None]:
     return lambda state: progress(label, state)

@@ -9,13 +9,17 @@ from coopnav.experiments._figures import write_error_boxes
 from coopnav.experiments._spec import (
     Study,
     metric_stat,
+    paired_ratio,
     read_summary,
     register,
+    trial_metric,
     write_tables,
 )
 from coopnav.experiments.group_size import PAPER_MEAN_M, PAPER_STD_M
 
 SIZES = (1, 4, 8, 16)
+#: The per-trial error the table gives.
+METRIC = "mean_position_error_m"
 #: Map altitudes, m: the paper's map and the map continued up tenfold. The authors' code
 #: uses 3005 m; the paper says 3050 m (docs/method.md section 6).
 ALTITUDES_M = (305.0, 3050.0)
@@ -40,19 +44,21 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
         for alt in ALTITUDES_M:
             summary = summaries.get(alt, {})
             row[f"trials_{alt:g}m"] = summary.get("trials_done")
-            row[f"mean_{alt:g}m_m"] = metric_stat(summary, "mean_position_error_m")
-            row[f"std_{alt:g}m_m"] = metric_stat(summary, "mean_position_error_m", "std")
-        a, b = row[f"mean_{low:g}m_m"], row[f"mean_{high:g}m_m"]
-        row["ratio"] = b / a if isinstance(a, float) and isinstance(b, float) and a else None
+            row[f"mean_{alt:g}m_m"] = metric_stat(summary, METRIC)
+            row[f"std_{alt:g}m_m"] = metric_stat(summary, METRIC, "std")
+        pair = [case_label(alt, n) for alt in ALTITUDES_M]
+        row["ratio"] = (paired_ratio(*(trial_metric(folders[label], METRIC)
+                                       for label in reversed(pair)))
+                        if all(label in folders for label in pair) else None)
         row[f"paper_mean_{low:g}m_m"] = PAPER_MEAN_M[n]
         row[f"paper_std_{low:g}m_m"] = PAPER_STD_M[n]
         rows.append(row)
     note = ("Error of the tracked UAV averaged over the flight, over trials, with the map at "
             f"{low:g} m and continued up to {high:g} m (the UAVs fly at the map's altitude); "
-            "ratio = the smoother map's mean over the rougher's. The paper gives figures only "
-            f"at {low:g} m (Yang et al., 2020, Table 2); at {high:g} m it reports that the "
-            "error grows and that the group suffers less than a lone UAV (docs/method.md "
-            "section 6).")
+            "ratio = the smoother map's mean over the rougher's, both over the trials both "
+            f"hold. The paper gives figures only at {low:g} m (Yang et al., 2020, Table 2); at "
+            f"{high:g} m it reports that the error grows and that the group suffers less than a "
+            "lone UAV (docs/method.md section 6).")
     written = write_tables(rows, out_dir, "Map resolution: position error (m)", note)
     layout = {f"N = {n}": {f"{alt:g} m": case_label(alt, n) for alt in ALTITUDES_M}
               for n in SIZES}

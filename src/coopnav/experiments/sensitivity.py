@@ -12,6 +12,7 @@ from coopnav.experiments._spec import (
     Report,
     Study,
     metric_stat,
+    paired_ratio,
     read_summary,
     register,
     trial_metric,
@@ -86,14 +87,6 @@ def sweep_report(sweep: Sweep) -> Report:
                                           baseline=sweep.label(sweep.baseline))
 
     return report
-
-
-def paired_ratio(errors: dict[int, float], base: dict[int, float]) -> float | None:
-    """Mean of ``errors`` over the mean of ``base``, both over the trials both hold; None
-    where they hold none or the base's mean is 0."""
-    common = sorted(set(errors) & set(base))
-    base_mean = sum(base[t] for t in common) / len(common) if common else 0.0
-    return sum(errors[t] for t in common) / len(common) / base_mean if base_mean else None
 
 
 def _listed(sweep: Sweep) -> str:
