@@ -46,13 +46,13 @@ from coopnav.bench._breakdown import HOUR_S, timed_calls
 from coopnav.bench._cases import WeightInputs, interpolation_points, scipy_bilinear
 from coopnav.bench._gather import gather_sum, node_indices
 from coopnav.bench._loaded import competitors, last_core
-from coopnav.bench._machine import cpu_model
 from coopnav.bench._run import floor_ratios
 from coopnav.bench._scaling import two_process_scaling
 from coopnav.bench._scene import PAPER, SEED, GroupScene
 from coopnav.errors import CoopnavError
 from coopnav.estimation._weight_grid import weight_grid
 from coopnav.maps._interp import BILINEAR, interpolate_points
+from coopnav.provenance import cpu_model
 
 #: Relative tolerance of the compiled weight kernel against its NumPy reference.
 KERNEL_RTOL = 1e-9

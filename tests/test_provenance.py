@@ -50,3 +50,15 @@ def test_the_history_and_its_report_line_carry_the_code(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "history.jsonl").read_text())["command"].startswith("coopnav")
     (line,) = [block for block in history_blocks(tmp_path, 2, []) if hasattr(block, "items")]
     assert f"coopnav {__version__} (code 0123456789ab) on " in line.items[0]
+
+
+def test_the_history_names_the_machine(tmp_path, monkeypatch):
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text("processor\t: 0\nmodel name\t: Test CPU @ 3.0GHz\n")
+    monkeypatch.setattr(provenance, "CPUINFO", cpuinfo)
+    monkeypatch.setattr(provenance.os, "sched_getaffinity", lambda pid: {0, 3, 5})
+    Invocation("coopnav mc --trials 2 --out x").record(tmp_path)
+    (entry,) = read_history(tmp_path)
+    assert entry["machine"] == "Test CPU @ 3.0GHz, 3 cores"
+    (line,) = [block for block in history_blocks(tmp_path, 2, []) if hasattr(block, "items")]
+    assert f" on {entry['host']} (Test CPU @ 3.0GHz, 3 cores)): coopnav mc " in line.items[0]

@@ -1,14 +1,16 @@
 """How a result folder came to be: ``history.jsonl``, one line per command that wrote to it.
 
 Each line holds the exact command, when it started and ended, how long it took, the coopnav
-version (and the git commit of its source, when it runs from a checkout) and the host, so a
-report can say how to repeat the folder, with which code, and what it cost.
+version (and the git commit of its source, when it runs from a checkout), the host and its
+machine (CPU and cores), so a report can say how to repeat the folder, with which code, and
+what it cost where.
 """
 
 from __future__ import annotations
 
 import functools
 import json
+import os
 import platform
 import shlex
 import subprocess
@@ -21,6 +23,7 @@ from typing import Any
 from coopnav.atomic import write_text
 
 HISTORY_FILE = "history.jsonl"
+CPUINFO = Path("/proc/cpuinfo")
 
 
 def command_line(argv: list[str] | None = None) -> str:
@@ -43,6 +46,26 @@ def code_version() -> str | None:
     return done.stdout.strip() or None if done.returncode == 0 else None
 
 
+def cpu_model(cpuinfo: Path | None = None) -> str:
+    """The CPU's name: the first ``model name`` of ``cpuinfo`` (default :data:`CPUINFO`,
+    Linux), else what :func:`platform.processor` says, else the machine type."""
+    try:
+        for line in (cpuinfo or CPUINFO).read_text(encoding="utf-8", errors="replace").splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and value.strip():
+                return value.strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine() -> str:
+    """The machine in a few words: its CPU and the cores this process may use."""
+    cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+             else os.cpu_count())
+    return f"{cpu_model()}, {cores} cores"
+
+
 class Invocation:
     """One command writing into a folder: start it, then :meth:`record` it when done."""
 
@@ -63,6 +86,7 @@ class Invocation:
             "coopnav_version": __version__,
             "code": code_version(),
             "host": platform.node(),
+            "machine": machine(),
             **extra,
         }
         path = Path(folder) / HISTORY_FILE

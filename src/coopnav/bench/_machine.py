@@ -5,31 +5,17 @@ from __future__ import annotations
 import os
 import platform
 from importlib import metadata
-from pathlib import Path
 from typing import Any
 
 import numba
 import numpy as np
 
 from coopnav._environment import vector_width
+from coopnav.provenance import cpu_model
 
-CPUINFO = Path("/proc/cpuinfo")
 #: Environment variables that set thread pools (numba's, OpenMP's, the BLAS libraries').
 THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "NUMBA_THREADING_LAYER", "OMP_NUM_THREADS",
                     "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "GOMP_SPINCOUNT")
-
-
-def cpu_model(cpuinfo: Path = CPUINFO) -> str:
-    """The CPU's name: the first ``model name`` of ``cpuinfo`` (Linux), else what
-    :func:`platform.processor` says, else the machine type."""
-    try:
-        for line in cpuinfo.read_text(encoding="utf-8", errors="replace").splitlines():
-            key, _, value = line.partition(":")
-            if key.strip() == "model name" and value.strip():
-                return value.strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def threading_layer() -> str:

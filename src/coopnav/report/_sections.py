@@ -23,7 +23,7 @@ from coopnav.report._read import CONFIG_FILE, read_entries
 IMAGE_TYPES = {".png": "image/png", ".gif": "image/gif"}
 #: Fields of a history entry that every entry has; the others are shown as extras.
 HISTORY_FIELDS = ("command", "started", "finished", "elapsed_s", "coopnav_version", "code",
-                  "host")
+                  "host", "machine")
 
 
 def config_blocks(folder: Path, level: int) -> list[Block]:
@@ -99,6 +99,7 @@ def _history_line(entry: dict[str, Any]) -> str:
     elapsed_s = _elapsed_s(entry)
     took = "time unknown" if elapsed_s is None else format_seconds(elapsed_s)
     code = f" (code {entry['code']})" if entry.get("code") else ""
+    machine = f" ({entry['machine']})" if entry.get("machine") else ""
     return (f"{entry.get('started', '?')} to {entry.get('finished', '?')} ({took}, coopnav "
-            f"{entry.get('coopnav_version', '?')}{code} on {entry.get('host', '?')}"
+            f"{entry.get('coopnav_version', '?')}{code} on {entry.get('host', '?')}{machine}"
             f"{'; ' + extras if extras else ''}): {entry.get('command', '?')}")
