@@ -17,7 +17,7 @@ import pytest
 from cli_helpers import run
 from coopnav.report._captions import RUN_CAPTIONS, STUDY_CAPTIONS, figure_caption
 from coopnav.report._repeat import with_options
-from coopnav.report._scale import Scale, scale_caveat
+from coopnav.report._scale import Scale, scale_caveat, study_scale
 
 #: The caveat of the issue's example, word for word.
 EXAMPLE_CAVEAT = ("Scale differs from the paper's: 300 s flights (paper 3600 s), 500 particles "
@@ -243,10 +243,28 @@ def test_a_case_config_at_the_paper_scale_gives_no_caveat_and_tracked_mode_does(
             "trends, not the values.**") in markdown
 
 
+def test_cases_holding_different_counts_give_the_range(tmp_path: Path) -> None:
+    folder = _paper_study(tmp_path / "paper", overrides=["filter.mode=per-vehicle"])
+    for label, done in (("n1", 200), ("n3", 40)):
+        (folder / label).mkdir()
+        (folder / label / "summary.json").write_text(json.dumps(
+            {"trials_done": done, "trials_failed": 0, "metrics": {}}), encoding="utf-8")
+    assert study_scale(folder) == Scale(3600.0, 10_000, 200, "per-vehicle", fewest_trials=40)
+    _, markdown = _report(folder)
+    assert "Scale differs from the paper's: 40-200 trials (paper 200)" in markdown
+
+
 def test_caveat_names_each_difference_as_the_issue_asks() -> None:
     assert scale_caveat(Scale(300.0, 500, 4, "tracked")) == EXAMPLE_CAVEAT
     assert scale_caveat(Scale(3600.0, 10_000, 200, "per-vehicle")) is None
     assert scale_caveat(Scale(None, None, None, None)) is None
+    # Cases holding different counts (a linked case grows with its own study): the range.
+    assert scale_caveat(Scale(3600.0, 10_000, 10, "per-vehicle", fewest_trials=3)) == (
+        "Scale differs from the paper's: 3-10 trials (paper 200): compare the trends, not "
+        "the values.")
+    assert scale_caveat(Scale(3600.0, 10_000, 250, "per-vehicle", fewest_trials=200)) == (
+        "Scale differs from the paper's: 200-250 trials (paper 200): compare the trends, not "
+        "the values.")
 
 
 def test_with_options_replaces_both_spellings() -> None:

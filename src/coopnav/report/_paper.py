@@ -38,7 +38,9 @@ def comparison_blocks(header: list[str], rows: list[list[str]]) -> list[Block]:
     names = [name.removeprefix(PAPER_PREFIX) for name in header
              if name.startswith(PAPER_PREFIX) and name.removeprefix(PAPER_PREFIX) in header]
     if not names:
-        return [Paragraph("The table has no paper_* columns to compare with.")]
+        return [Paragraph("The table has no paper_* columns to compare with: the paper gives "
+                          "no figures for it. What the paper says of it, if anything, is in "
+                          "the table's note and columns.")]
     lines = []
     for row in rows:
         cells = dict(zip(header, row, strict=False))

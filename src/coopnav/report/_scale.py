@@ -28,12 +28,14 @@ class Scale:
     particles: int | None
     trials: int | None
     mode: str | None
+    #: The fewest trials any case holds, where that is fewer than ``trials`` (the most).
+    fewest_trials: int | None = None
 
 
 def study_scale(folder: Path) -> Scale:
     """The scale of the study in ``folder``: a case's ``config.toml`` (what was flown), else
     ``study.json`` (its options; null there is the paper's value); the trials the cases
-    hold (the most of any case), else ``study.json``'s ``trials``."""
+    hold (the most and the fewest of any case), else ``study.json``'s ``trials``."""
     study = read_json(folder / STUDY_FILE)
     labels = [str(label) for label in study.get("cases", [])]
     config = next((c for c in map(_case_config, (folder / label for label in labels))
@@ -44,7 +46,8 @@ def study_scale(folder: Path) -> Scale:
         duration_s=_number(scenario.get("duration_s", study.get("duration_s"))),
         particles=_integer(filters.get("particles", study.get("particles"))),
         trials=max(counts) if counts else _integer(study.get("trials")),
-        mode=_text(filters.get("mode", _override(study, "filter.mode"))))
+        mode=_text(filters.get("mode", _override(study, "filter.mode"))),
+        fewest_trials=min(counts) if counts and min(counts) < max(counts) else None)
 
 
 def scale_caveat(scale: Scale) -> str | None:
@@ -54,8 +57,10 @@ def scale_caveat(scale: Scale) -> str | None:
         differences.append(f"{scale.duration_s:g} s flights (paper {PAPER_DURATION_S:g} s)")
     if scale.particles is not None and scale.particles != PAPER_PARTICLES:
         differences.append(f"{scale.particles:,} particles (paper {PAPER_PARTICLES:,})")
-    if scale.trials is not None and scale.trials != PAPER_TRIALS:
-        differences.append(f"{scale.trials:,} trials (paper {PAPER_TRIALS:,})")
+    fewest = scale.trials if scale.fewest_trials is None else scale.fewest_trials
+    if scale.trials is not None and (scale.trials, fewest) != (PAPER_TRIALS, PAPER_TRIALS):
+        held = f"{scale.trials:,}" if fewest == scale.trials else f"{fewest:,}-{scale.trials:,}"
+        differences.append(f"{held} trials (paper {PAPER_TRIALS:,})")
     if scale.mode is not None and scale.mode != PAPER_MODE:
         differences.append(f"{scale.mode} mode (paper {PAPER_MODE})")
     if not differences:
