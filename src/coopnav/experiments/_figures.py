@@ -12,6 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import FuncFormatter
 from numpy.typing import NDArray
 
 from coopnav.atomic import write_atomic
@@ -165,6 +166,10 @@ def plot_error_bound_vs_n(summaries: dict[int, dict[str, Any]], paper_mean_m: di
         ax.plot(bounded, [bounds[n] for n in bounded], "^--", color="C3", lw=1.5,
                 label="bound (posterior Cramer-Rao): mean over trials")
     ax.set_yscale("log")
+    plain = FuncFormatter(lambda value, _: f"{value:g}")
+    ax.yaxis.set_major_formatter(plain)
+    ax.yaxis.set_minor_formatter(plain)
+    ax.tick_params(axis="y", which="minor", labelsize=7)
     ax.set_xticks(sizes)
     ax.set_xlabel("group size N (UAVs)")
     ax.set_ylabel("tracked UAV's error and bound, averaged over the flight (m)")
