@@ -4,6 +4,7 @@ import csv
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from study_helpers import trials_case
 
@@ -52,8 +53,15 @@ def test_group_size_table_and_resume(tmp_path: Path) -> None:
     assert {p.name for p in first.written} == {"table.md", "table.csv", "error_bound_vs_n.png",
                                                "error_bound_vs_n.svg", "cdf_odd.png",
                                                "cdf_odd.svg"}
-    rows = _rows(tmp_path / "table.csv")
+    *rows, pooled = _rows(tmp_path / "table.csv")
     assert [int(r["n_uavs"]) for r in rows] == [1, 3]
+    dead_reckoning = [value for label in ("n1", "n3") for value in pq.read_table(
+        tmp_path / label / "trials.parquet").column("dr_mean_position_error_m").to_pylist()]
+    assert (pooled["n_uavs"], pooled["trials"], pooled["mean_m"]) == ("all", "4", "")
+    assert float(pooled["dr_mean_m"]) == pytest.approx(np.mean(dead_reckoning), rel=1e-12)
+    assert float(pooled["dr_std_m"]) == pytest.approx(np.std(dead_reckoning, ddof=1),
+                                                      rel=1e-12)
+    assert float(pooled["paper_dr_mean_m"]) == gs.PAPER_DR_MEAN_M
     for row in rows:
         n = int(row["n_uavs"])
         metrics = first.summaries[size_label(n)]["metrics"]

@@ -163,7 +163,8 @@ def test_group_size_table_gives_the_tail_the_distance_errors_and_the_rotation(
     result = run_study(STUDIES["group-size"], 3, tmp_path, 0, Backend(workers=1), cases=labels,
                        duration_s=DURATION_S, particles=PARTICLES,
                        overrides=["filter.mode=\"tracked\""])
-    rows = {int(row["n_uavs"]): row for row in _rows(tmp_path / "table.csv")}
+    rows = {int(row["n_uavs"]): row for row in _rows(tmp_path / "table.csv")
+            if row["n_uavs"] != "all"}
     assert sorted(rows) == [1, 3]
     for n, label in zip((1, 3), labels, strict=True):
         stats = result.summaries[label]["metrics"]
