@@ -12,6 +12,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from scipy.stats import t
 
 from coopnav.errors import CoopnavError
 from coopnav.experiments import get_study
@@ -52,7 +53,7 @@ def test_the_difference_is_paired_trial_by_trial(tmp_path):
     rows = _table(side_by_side_blocks([b, a], 2))
     assert rows["n4", "a"] == ["5", "15.4", "reference", "", "", ""]
     differences = [other[t] - paper[t] for t in range(4)]
-    error = 2 * statistics.stdev(differences) / math.sqrt(4)
+    error = t.ppf(0.975, 3) * statistics.stdev(differences) / math.sqrt(4)
     trials, mean, paired, difference, twice, beyond = rows["n4", "b"]
     assert (trials, paired) == ("4", "4")
     assert float(mean) == pytest.approx(statistics.fmean(other.values()), rel=1e-5)
@@ -82,7 +83,10 @@ def test_failed_trials_are_left_out_and_other_studies_or_seeds_not_paired(tmp_pa
     headings = [block.text for block in blocks if isinstance(block, Heading)]
     assert headings == ["Side by side", "Study group-size, seed 0: 2 folders"]
     rows = _table(blocks)
-    assert rows["n4", "b"][:6] == ["2", "9.5", "2", "-1.5", "1", "yes"]
+    # Two pairs: the t quantile with one degree of freedom, 12.7 standard errors.
+    assert rows["n4", "b"][:4] == ["2", "9.5", "2", "-1.5"]
+    assert float(rows["n4", "b"][4]) == pytest.approx(t.ppf(0.975, 1) * 0.5, rel=1e-5)
+    assert rows["n4", "b"][5] == "no"
     assert rows["n8", "b"][2:] == ["0", "n/a", "n/a", "n/a"]
     assert side_by_side_blocks([other_seed, other_study], 2) == []
 

@@ -1,11 +1,13 @@
 """A study's table against the paper's values: difference, ratio and the Monte Carlo error.
 
 Each column ``q`` with a ``paper_q`` column beside it is compared row by row. The Monte Carlo
-error of the difference is that of two independent means over trials (or two standard
-deviations), from the spreads the table holds: ours over the row's ``trials``, the paper's
-over its 200 trials per case. A difference more than twice that error is one the trials
-cannot explain, so it needs a reason (the map, the settings the paper leaves open, tracked
-against per-vehicle filters).
+error of the difference is the half-width of its 95 % interval from the trials: Student's t
+quantile (Welch's degrees of freedom) times the standard error of two independent means over
+trials (or two standard deviations), from the spreads the table holds, ours over the row's
+``trials`` and the paper's over its 200 trials per case. A difference beyond it is one the
+trials cannot explain, so it needs a reason (the map, the settings the paper leaves open,
+tracked against per-vehicle filters). With t rather than a fixed two, a handful of trials
+gives the wide interval it should.
 """
 
 from __future__ import annotations
@@ -17,19 +19,39 @@ from coopnav.report._scale import PAPER_TRIALS
 
 #: Prefix of a study table's columns that hold the paper's values.
 PAPER_PREFIX = "paper_"
-#: Differences beyond this many standard errors are marked as beyond the Monte Carlo error.
-ERROR_SIGMAS = 2.0
+#: Confidence of the interval whose half-width is the Monte Carlo error.
+CONFIDENCE = 0.95
+#: The Monte Carlo error's column title.
+ERROR_COLUMN = f"{CONFIDENCE * 100:.0f} % MC error"
 
 EXPLANATION = (
     "Ours against the paper's values (the table's paper_* columns), row by row. "
-    f"{ERROR_SIGMAS:g} x MC error: {ERROR_SIGMAS:g} standard errors of the difference, from "
-    "the spread over trials the table gives (a mean's column q has its spread in q's "
+    f"{ERROR_COLUMN}: the half-width of the difference's {CONFIDENCE * 100:.0f} % interval "
+    "from the "
+    "trials, Student's t quantile (Welch's degrees of freedom) times its standard error, "
+    "from the spread over trials the table gives (a mean's column q has its spread in q's "
     "std column: std_m for mean_m, dr_std_m for dr_mean_m, measured_std_m for measured_m): "
-    f"ours over the row's trials (its trials column, or trials_X for a column naming X) "
+    "ours over the row's trials (its trials column, or trials_X for a column naming X) "
     f"and the paper's over its {PAPER_TRIALS} where it gives one "
     "(a standard deviation's own error taken as that of a normal sample); n/a where the "
     "table has no spread. beyond: whether the difference is larger, so that the trials "
     "alone do not explain it.")
+
+
+def margin(terms: list[tuple[float, float]]) -> float | None:
+    """Half-width of the :data:`CONFIDENCE` interval of a sum of independent estimates, each
+    given as ``(its variance, its degrees of freedom)``: Student's t quantile at Welch's
+    degrees of freedom times the square root of the summed variance; None where a term
+    with a variance has no degree of freedom, or a variance is not finite."""
+    from scipy.stats import t
+
+    variance = sum(v for v, _ in terms)
+    if not math.isfinite(variance) or any(dof <= 0 and v > 0 for v, dof in terms):
+        return None
+    if variance == 0.0:
+        return 0.0
+    dof = variance**2 / sum(v * v / dof for v, dof in terms if v > 0)
+    return float(t.ppf(0.5 + CONFIDENCE / 2, dof)) * math.sqrt(variance)
 
 
 def comparison_blocks(header: list[str], rows: list[list[str]]) -> list[Block]:
@@ -48,7 +70,7 @@ def comparison_blocks(header: list[str], rows: list[list[str]]) -> list[Block]:
             lines.append([format_cell(row[0]), name, *_against(cells, name)])
     return [Paragraph(EXPLANATION),
             Table([header[0], "quantity", "ours", "paper", "ours - paper", "ours / paper",
-                   f"{ERROR_SIGMAS:g} x MC error", "beyond"], lines)]
+                   ERROR_COLUMN, "beyond"], lines)]
 
 
 def spread_column(name: str) -> str:
@@ -70,12 +92,14 @@ def trials_column(name: str, header: list[str]) -> str:
                  if f"trials_{part}" in header), "trials")
 
 
-def standard_error(name: str, spread: float, trials: float) -> float:
-    """Standard error over ``trials`` of column ``name``'s statistic: a mean's
-    ``spread / sqrt(trials)``; a standard deviation's ``spread / sqrt(2 (trials - 1))``."""
+def standard_error(name: str, spread: float, trials: float) -> tuple[float, float]:
+    """Variance and degrees of freedom over ``trials`` of column ``name``'s statistic: a
+    mean's ``spread^2 / trials``; a standard deviation's ``spread^2 / (2 (trials - 1))``;
+    both with ``trials - 1`` degrees of freedom."""
     if "std" in name.split("_"):
-        return spread / math.sqrt(2.0 * (trials - 1.0)) if trials > 1 else math.inf
-    return spread / math.sqrt(trials)
+        variance = spread**2 / (2.0 * (trials - 1.0)) if trials > 1 else math.inf
+        return variance, trials - 1.0
+    return spread**2 / trials, trials - 1.0
 
 
 def _against(cells: dict[str, str], name: str) -> list[str]:
@@ -88,22 +112,22 @@ def _against(cells: dict[str, str], name: str) -> list[str]:
     if error is None:
         return [format_value(ours), format_value(paper), format_value(ours - paper), ratio,
                 "n/a", "n/a"]
-    beyond = "yes" if abs(ours - paper) > ERROR_SIGMAS * error else "no"
+    beyond = "yes" if abs(ours - paper) > error else "no"
     return [format_value(ours), format_value(paper), format_value(ours - paper), ratio,
-            format_value(ERROR_SIGMAS * error), beyond]
+            format_value(error), beyond]
 
 
 def _difference_error(cells: dict[str, str], name: str) -> float | None:
-    """Standard error of ours - paper; None without our spread or trial count."""
+    """The Monte Carlo error of ours - paper; None without our spread or trial count."""
     spread, trials = _number(cells.get(spread_column(name))), _number(cells.get(
         trials_column(name, list(cells))))
     if spread is None or trials is None or trials < 1:
         return None
-    variance = standard_error(name, spread, trials) ** 2
+    terms = [standard_error(name, spread, trials)]
     paper_spread = _number(cells.get(PAPER_PREFIX + spread_column(name)))
     if paper_spread is not None:
-        variance += standard_error(name, paper_spread, PAPER_TRIALS) ** 2
-    return math.sqrt(variance) if math.isfinite(variance) else None
+        terms.append(standard_error(name, paper_spread, PAPER_TRIALS))
+    return margin(terms)
 
 
 def _number(text: str | None) -> float | None:

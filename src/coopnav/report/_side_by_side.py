@@ -11,13 +11,12 @@ that of two independent means.
 
 from __future__ import annotations
 
-import math
 import statistics
 from pathlib import Path
 
 from coopnav.errors import CoopnavError
 from coopnav.report._blocks import Block, Bullets, Heading, Paragraph, Table, format_value
-from coopnav.report._paper import ERROR_SIGMAS
+from coopnav.report._paper import CONFIDENCE, ERROR_COLUMN, margin
 from coopnav.report._read import REWRITE, STUDY_FILE, TRIALS_FILE, read_json
 
 #: The per-trial metric compared.
@@ -26,14 +25,14 @@ METRIC = "mean_position_error_m"
 EXPLANATION = (
     "Each case of the folders below flies the same flights (trial i from child i of the same "
     "root seed: the same lanes, noise and biases; the paths differ only as far as the UAVs "
-    "steer on their own estimates). mean_m: the folder's mean over its trials of the tracked UAV's "
-    "flight-averaged position error, as in its table. paired: the trials both it and the "
-    "reference hold; minus_reference_m: the mean over them of its error minus the "
-    f"reference's, trial by trial; {ERROR_SIGMAS:g} x MC error: {ERROR_SIGMAS:g} standard "
-    "errors of that mean (the per-trial differences' std over the square root of their "
-    "count); beyond: whether the difference is larger, so that the trials alone do not "
-    "explain it. The reference is the folder with the fewest overrides of the study's "
-    "preset, then the most trials.")
+    "steer on their own estimates). mean_m: the folder's mean over its trials of the "
+    "tracked UAV's flight-averaged position error, as in its table. paired: the trials both "
+    "it and the reference hold; minus_reference_m: the mean over them of its error minus "
+    f"the reference's, trial by trial; {ERROR_COLUMN}: the half-width of that mean's "
+    f"{CONFIDENCE * 100:.0f} % interval, Student's t quantile times the per-trial "
+    "differences' std over the square root of their count; beyond: whether the difference "
+    "is larger, so that the trials alone do not explain it. The reference is the folder "
+    "with the fewest overrides of the study's preset, then the most trials.")
 
 
 def side_by_side_blocks(folders: list[Path], level: int) -> list[Block]:
@@ -76,7 +75,7 @@ def _group_blocks(name: str, seed: str, group: list[Path], level: int) -> list[B
     return [Heading(f"Study {name}, seed {seed}: {len(group)} folders", level),
             Paragraph("Their overrides of every case:"), Bullets(overrides),
             Table(["case", "folder", "trials", "mean_m", "paired", "minus_reference_m",
-                   f"{ERROR_SIGMAS:g} x MC error", "beyond"], rows)]
+                   ERROR_COLUMN, "beyond"], rows)]
 
 
 def _paired(base: dict[int, float], own: dict[int, float]) -> list[str]:
@@ -88,9 +87,11 @@ def _paired(base: dict[int, float], own: dict[int, float]) -> list[str]:
     mean = statistics.fmean(differences)
     if len(common) < 2:
         return [str(len(common)), format_value(mean), "n/a", "n/a"]
-    error = statistics.stdev(differences) / math.sqrt(len(common))
-    beyond = "yes" if abs(mean) > ERROR_SIGMAS * error else "no"
-    return [str(len(common)), format_value(mean), format_value(ERROR_SIGMAS * error), beyond]
+    error = margin([(statistics.variance(differences) / len(common), len(common) - 1.0)])
+    if error is None:
+        return [str(len(common)), format_value(mean), "n/a", "n/a"]
+    beyond = "yes" if abs(mean) > error else "no"
+    return [str(len(common)), format_value(mean), format_value(error), beyond]
 
 
 def trial_values(case: Path) -> dict[int, float]:
