@@ -89,7 +89,8 @@ def test_without_a_spread_or_a_value_the_error_is_not_made_up():
               "paper_unmeasured_m"]
     lines = _lines(header, [["3", "10", "5", "6", "", ""], ["4", "", "5", "6", "1", "2"]])
     assert lines["3", "mean_m"][4:] == ["n/a", "n/a"]
-    assert lines["3", "unmeasured_m"] == ["n/a"] * 6
+    assert ("3", "unmeasured_m") not in lines  # neither side gives it
+    assert lines["4", "unmeasured_m"][:4] == ["1", "2", "-1", "0.5"]
     assert lines["4", "mean_m"][4:] == ["n/a", "n/a"]
 
 

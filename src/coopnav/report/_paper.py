@@ -35,7 +35,7 @@ EXPLANATION = (
     f"and the paper's over its {PAPER_TRIALS} where it gives one "
     "(a standard deviation's own error taken as that of a normal sample); n/a where the "
     "table has no spread. beyond: whether the difference is larger, so that the trials "
-    "alone do not explain it.")
+    "alone do not explain it. A quantity neither gives is left out.")
 
 
 def margin(terms: list[tuple[float, float]]) -> float | None:
@@ -67,6 +67,8 @@ def comparison_blocks(header: list[str], rows: list[list[str]]) -> list[Block]:
     for row in rows:
         cells = dict(zip(header, row, strict=False))
         for name in names:
+            if _number(cells.get(name)) is None and _number(cells.get(PAPER_PREFIX + name)) is None:
+                continue
             lines.append([format_cell(row[0]), name, *_against(cells, name)])
     return [Paragraph(EXPLANATION),
             Table([header[0], "quantity", "ours", "paper", "ours - paper", "ours / paper",
