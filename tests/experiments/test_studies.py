@@ -86,6 +86,9 @@ def test_sensitivity_table_marks_the_baseline_and_the_paper_verdict(tmp_path: Pa
         assert float(row["p95_m"]) == stats["p95"]
         assert float(row["ratio_to_baseline"]) == pytest.approx(
             stats["mean"] / float(rows[0]["mean_m"]), rel=1e-12)
+        metrics = result.summaries[label]["metrics"]
+        assert float(row["bound_m"]) == metrics["crlb_drms_m"]["mean"] > 0
+        assert float(row["efficiency"]) == metrics["efficiency"]["mean"] > 0
     _check_figure(tmp_path, "cdf")
 
 
@@ -108,19 +111,27 @@ def test_map_resolution_table_ratio_and_boxes(tmp_path: Path) -> None:
                  for label in labels)
     assert float(row["mean_305m_m"]) == low and float(row["mean_3050m_m"]) == high
     assert float(row["ratio"]) == pytest.approx(high / low, rel=1e-12)
+    for alt, label in zip(mr.ALTITUDES_M, labels, strict=True):
+        bound = result.summaries[label]["metrics"]["crlb_drms_m"]["mean"]
+        assert float(row[f"bound_{alt:g}m_m"]) == bound > 0
     _check_figure(tmp_path, "boxes")
 
 
 def test_schedule_table_counts_rounds_and_pairs(tmp_path: Path) -> None:
     labels = [sc.case_label(name, 4) for name in sc.SCHEDULES]
-    run_study(STUDIES["schedule"], 1, tmp_path, 0, Backend(workers=1), cases=labels,
-              duration_s=DURATION_S, particles=PARTICLES)
+    result = run_study(STUDIES["schedule"], 1, tmp_path, 0, Backend(workers=1), cases=labels,
+                       duration_s=DURATION_S, particles=PARTICLES)
     rows = {r["schedule"]: r for r in _rows(tmp_path / "table.csv")}
+    for name, label in zip(sc.SCHEDULES, labels, strict=True):
+        metrics = result.summaries[label]["metrics"]
+        assert float(rows[name]["bound_m"]) == metrics["crlb_drms_m"]["mean"] > 0
+        assert float(rows[name]["efficiency"]) == metrics["efficiency"]["mean"] > 0
     assert set(rows) == set(sc.SCHEDULES)
     # full: every pair every round, so one round and all six pairs of four UAVs measured.
     assert (int(rows["full"]["rounds"]), int(rows["full"]["measured_pairs"])) == (1, 6)
     assert int(rows["knodel"]["measured_pairs"]) < 6
     assert rows["knodel"]["paper_mean_m"] == "" and float(rows["paper"]["paper_mean_m"]) > 0
+    assert rows["knodel"]["paper_std_m"] == "" and float(rows["paper"]["paper_std_m"]) > 0
     _check_figure(tmp_path, "boxes")
 
 

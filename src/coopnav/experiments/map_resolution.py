@@ -46,6 +46,7 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
             row[f"trials_{alt:g}m"] = summary.get("trials_done")
             row[f"mean_{alt:g}m_m"] = metric_stat(summary, METRIC)
             row[f"std_{alt:g}m_m"] = metric_stat(summary, METRIC, "std")
+            row[f"bound_{alt:g}m_m"] = metric_stat(summary, "crlb_drms_m")
         pair = [case_label(alt, n) for alt in ALTITUDES_M]
         row["ratio"] = (paired_ratio(*(trial_metric(folders[label], METRIC)
                                        for label in reversed(pair)))
@@ -56,9 +57,10 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
     note = ("Error of the tracked UAV averaged over the flight, over trials, with the map at "
             f"{low:g} m and continued up to {high:g} m (the UAVs fly at the map's altitude); "
             "ratio = the smoother map's mean over the rougher's, both over the trials both "
-            f"hold. The paper gives figures only at {low:g} m (Yang et al., 2020, Table 2); at "
-            f"{high:g} m it reports that the error grows and that the group suffers less than a "
-            "lone UAV (docs/method.md section 6).")
+            "hold. bound_*: the tracked UAV's accuracy bound (docs/method.md section 10), "
+            f"mean over trials. The paper gives figures only at {low:g} m (Yang et al., 2020, "
+            f"Table 2); at {high:g} m it reports that the error grows and that the group "
+            "suffers less than a lone UAV (docs/method.md section 6).")
     written = write_tables(rows, out_dir, "Map resolution: position error (m)", note)
     layout = {f"N = {n}": {f"{alt:g} m": case_label(alt, n) for alt in ALTITUDES_M}
               for n in SIZES}

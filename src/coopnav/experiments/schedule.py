@@ -14,7 +14,7 @@ from coopnav.experiments._spec import (
     register,
     write_tables,
 )
-from coopnav.experiments.group_size import PAPER_MEAN_M
+from coopnav.experiments.group_size import PAPER_MEAN_M, PAPER_STD_M
 
 SIZES = (4, 8, 16)
 SCHEDULES = ("paper", "knodel", "full")
@@ -44,14 +44,19 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
                 "trials": summary["trials_done"],
                 "mean_m": metric_stat(summary, "mean_position_error_m"),
                 "std_m": metric_stat(summary, "mean_position_error_m", "std"),
+                "bound_m": metric_stat(summary, "crlb_drms_m"),
+                "efficiency": metric_stat(summary, "efficiency"),
                 "measured_m": metric_stat(summary, "distance_error_measured_m"),
                 "unmeasured_m": metric_stat(summary, "distance_error_unmeasured_m"),
                 "paper_mean_m": PAPER_MEAN_M[n] if name == "paper" else None,
+                "paper_std_m": PAPER_STD_M[n] if name == "paper" else None,
             })
     note = ("rounds: radio steps until every UAV holds every other's reading, worst start; "
             "measured_pairs: pairs that range directly. mean_m, std_m: error of the tracked UAV "
-            "averaged over the flight, over trials; measured_m, unmeasured_m: CRL distance "
-            "errors. paper_mean_m: Yang et al., 2020, Table 2 (paper schedule only).")
+            "averaged over the flight, over trials; bound_m: the tracked UAV's accuracy bound "
+            "(docs/method.md section 10), efficiency: error over bound, means over trials; "
+            "measured_m, unmeasured_m: CRL distance errors. paper_mean_m, paper_std_m: Yang et "
+            "al., 2020, Table 2 (paper schedule only).")
     written = write_tables(rows, out_dir, "Schedule: gossip speed against error", note)
     layout = {f"N = {n}": {name: case_label(name, n) for name in SCHEDULES} for n in SIZES}
     return written + write_error_boxes(folders, layout, out_dir,

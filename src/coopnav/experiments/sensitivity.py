@@ -21,8 +21,9 @@ from coopnav.experiments._spec import (
 
 #: Group size of every sensitivity sweep (the paper's baseline).
 N_UAVS = 8
-#: The per-trial error the sweep's table gives.
+#: The per-trial error the sweep's table gives, and its bound.
 METRIC = "mean_position_error_m"
+BOUND_METRIC = "crlb_drms_m"
 
 
 @dataclass(frozen=True)
@@ -71,15 +72,20 @@ def sweep_report(sweep: Sweep) -> Report:
                 "p95_m": metric_stat(summary, METRIC, "p95"),
                 "ratio_to_baseline": paired_ratio(trial_metric(folders[label], METRIC),
                                                   base_errors),
+                "bound_m": metric_stat(summary, BOUND_METRIC),
+                "efficiency": metric_stat(summary, "efficiency"),
                 "dr_mean_m": metric_stat(summary, "dr_mean_position_error_m"),
                 "paper": "degraded" if value in sweep.degraded else "tolerated",
             })
         note = (f"N = {N_UAVS}; error of the tracked UAV averaged over the flight, over trials; "
                 "ratio_to_baseline: mean over the baseline value's mean, both over the trials "
-                "both hold (trial i of every value flies from the same seed). "
-                f"paper: the paper's verdict (Yang et al., 2020, sec. V; docs/method.md "
-                f"section 6): the "
-                f"method tolerated every value but {_listed(sweep)}.")
+                "both hold (trial i of every value flies from the same seed). bound_m: the "
+                "tracked UAV's accuracy bound (docs/method.md section 10), efficiency: error "
+                "over bound (about 0.89 for an efficient filter), means over trials: a value "
+                "that raises the bound and keeps the efficiency is the sensors' and the map's "
+                "limit, not the filter's. paper: the paper's verdict (Yang et al., 2020, sec. "
+                f"V; docs/method.md section 6): the method tolerated every value but "
+                f"{_listed(sweep)}.")
         written = write_tables(rows, out_dir, f"Sensitivity to {sweep.quantity}", note)
         labels = {label: label for label in map(sweep.label, sweep.values)}
         return written + write_error_cdfs(folders, labels, out_dir, "cdf",
