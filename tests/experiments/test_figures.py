@@ -47,6 +47,20 @@ def test_save_png_svg_writes_both_and_the_baseline_is_in_the_legend(tmp_path: Pa
     assert all(p.stat().st_size > 0 for p in written)
 
 
+def test_the_same_figure_gives_the_same_bytes(tmp_path: Path) -> None:
+    """No date and no random SVG ids: a committed figure changes only with what it shows."""
+    def draw(folder: Path) -> list[bytes]:
+        folder.mkdir()
+        fig = plot_cdfs({"a": np.arange(5.0), "b": np.arange(3.0)}, "m", "t", baseline="b")
+        return [path.read_bytes() for path in save_png_svg(fig, folder, "cdf")]
+
+    first, second = draw(tmp_path / "one"), draw(tmp_path / "two")
+    assert first == second
+    assert b"<dc:date>" not in first[1]
+    fig = plot_cdfs({"a": np.arange(6.0)}, "m", "t")
+    assert save_png_svg(fig, tmp_path, "cdf")[1].read_bytes() != first[1]
+
+
 def _summary(**metrics: dict[str, float | None]) -> dict[str, object]:
     """A ``summary.json`` of the given metric statistics."""
     return {"trials_done": 3, "trials_failed": 0, "metrics": metrics}

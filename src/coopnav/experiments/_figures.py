@@ -23,6 +23,8 @@ if TYPE_CHECKING:
 
 #: The formats every study figure is written in.
 FORMATS = ("png", "svg")
+#: Metadata that keeps a figure's bytes the same from run to run (no creation date).
+FIXED_METADATA: dict[str, dict[str, Any]] = {"png": {"Software": None}, "svg": {"Date": None}}
 #: The per-trial metric the study figures show, and its axis label.
 ERROR_METRIC = "mean_position_error_m"
 ERROR_AXIS = "tracked UAV's error averaged over the flight (m)"
@@ -32,9 +34,14 @@ BOUND_METRIC = "crlb_drms_m"
 
 
 def save_png_svg(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
-    """Write ``fig`` as ``stem.png`` and ``stem.svg`` in ``out_dir`` atomically; close it."""
+    """Write ``fig`` as ``stem.png`` and ``stem.svg`` in ``out_dir`` atomically; close it.
+    The same figure gives the same bytes (no date, fixed SVG ids), so a committed figure
+    changes only when what it shows does."""
     def writer(fmt: str) -> Callable[[Path], None]:
-        return lambda tmp: fig.savefig(tmp, dpi=120, format=fmt)
+        def write(tmp: Path) -> None:
+            with matplotlib.rc_context({"svg.hashsalt": stem}):
+                fig.savefig(tmp, dpi=120, format=fmt, metadata=FIXED_METADATA[fmt])
+        return write
 
     try:
         return [write_atomic(out_dir / f"{stem}.{fmt}", writer(fmt)) for fmt in FORMATS]
