@@ -266,6 +266,7 @@ def test_cache_file_reads_back_through_load_map(cache_folder: Path) -> None:
         ({"spacing_m": math.nan}, "spacing_m"),
         ({"std_nt": 0.0}, "std_nt"),
         ({"std_nt": None}, "std_nt"),
+        ({"std_nt": 1e308}, "std_nt"),  # the scaling would overflow to an infinite map
         ({"altitude_m": -1.0}, "altitude_m"),
         ({"altitude_m": 0.0, "depth_m": 100.0}, "altitude_m"),
         ({"beta": 0.0}, "beta"),

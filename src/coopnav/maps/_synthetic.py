@@ -56,6 +56,9 @@ DEFAULT_DEPTH_M = 1700.0
 #: Accepted node spacings (m): from finer than any aeromagnetic survey resolves to coarser
 #: than map matching at flight altitude can use.
 SPACING_RANGE_M = (10.0, 5000.0)
+#: Largest standard deviation of a synthetic map, nT: a hundred times the strongest crustal
+#: anomalies, far beyond any real field (and far below where the scaling overflows).
+MAX_STD_NT = 1e6
 #: Fewer nodes per axis leave too few wavenumbers to shape a spectrum.
 MIN_NODES_PER_AXIS = 16
 #: Largest grid: 50 M nodes take about 2 GB of working memory in the transforms.
@@ -292,6 +295,11 @@ def _checked_params(
             "reference_altitude_m", reference_altitude_m, " m", allow_zero=True
         ),
     )
+    if params.std_nt > MAX_STD_NT:
+        raise CoopnavError(
+            f"synthetic map: std_nt must be at most {MAX_STD_NT:g} nT (crustal anomalies "
+            f"reach thousands), got {params.std_nt:g}"
+        )
     low, high = SPACING_RANGE_M
     if not low <= params.spacing_m <= high:
         raise CoopnavError(
