@@ -24,9 +24,7 @@ def metric_columns(table: pa.Table) -> list[str]:
 def summarize_table(table: pa.Table) -> dict[str, Any]:
     """Trials done and failed, and per metric: count, mean, std (ddof 1), median, p5, p25,
     p75, p95, min and max over the trials that did not fail, leaving out missing values."""
-    errors = (table.column("error").to_pylist() if "error" in table.column_names
-              else [None] * table.num_rows)
-    ok = np.array([error is None for error in errors], dtype=bool)
+    ok = finished_mask(table)
     metrics = {}
     for name in metric_columns(table):
         column = table.column(name).to_numpy(zero_copy_only=False).astype(np.float64)
@@ -43,12 +41,18 @@ def metric_by_trial(table: pa.Table, metric: str) -> dict[int, float]:
         return {}
     trials = (table.column("trial").to_pylist() if "trial" in table.column_names
               else list(range(table.num_rows)))
+    values = table.column(metric).to_numpy(zero_copy_only=False).astype(np.float64)
+    return {int(trial): float(value) for trial, value, ok in zip(trials, values,
+                                                                 finished_mask(table),
+                                                                 strict=True)
+            if ok and np.isfinite(value)}
+
+
+def finished_mask(table: pa.Table) -> np.ndarray:
+    """Which rows of ``table`` are trials that did not fail (no ``error``)."""
     errors = (table.column("error").to_pylist() if "error" in table.column_names
               else [None] * table.num_rows)
-    values = table.column(metric).to_numpy(zero_copy_only=False).astype(np.float64)
-    return {int(trial): float(value) for trial, value, error in zip(trials, values, errors,
-                                                                    strict=True)
-            if error is None and np.isfinite(value)}
+    return np.array([error is None for error in errors], dtype=bool)
 
 
 def _statistics(values: np.ndarray) -> dict[str, float | int | None]:

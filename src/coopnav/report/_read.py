@@ -7,10 +7,13 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from coopnav.errors import CoopnavError
 from coopnav.provenance import HISTORY_FILE, read_history
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 STUDY_FILE = "study.json"
 BATCH_FILE = "batch.json"
@@ -114,8 +117,14 @@ class Trials:
     errors_m: list[float] | None
 
 
-def read_trials(folder: Path) -> Trials | None:
-    """``folder/trials.parquet`` as :class:`Trials`; None where the file is missing."""
+def read_table(folder: Path) -> pa.Table | None:
+    """``folder/trials.parquet``; None where the file is missing.
+
+    Raises
+    ------
+    CoopnavError
+        A ``trials.parquet`` that cannot be read.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -123,9 +132,16 @@ def read_trials(folder: Path) -> Trials | None:
     if not path.is_file():
         return None
     try:
-        table = pq.read_table(path)
+        return pq.read_table(path)
     except (OSError, pa.ArrowException) as err:
         raise CoopnavError(f"{path}: not a readable Parquet table ({err}); {REWRITE}") from None
+
+
+def read_trials(folder: Path) -> Trials | None:
+    """``folder/trials.parquet`` as :class:`Trials`; None where the file is missing."""
+    table = read_table(folder)
+    if table is None:
+        return None
     columns = table.to_pydict()
     count = table.num_rows
     trial = columns.get("trial", list(range(count)))

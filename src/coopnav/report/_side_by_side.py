@@ -14,10 +14,9 @@ from __future__ import annotations
 import statistics
 from pathlib import Path
 
-from coopnav.errors import CoopnavError
 from coopnav.report._blocks import Block, Bullets, Heading, Paragraph, Table, format_value
 from coopnav.report._paper import CONFIDENCE, ERROR_COLUMN, margin
-from coopnav.report._read import REWRITE, STUDY_FILE, TRIALS_FILE, read_json
+from coopnav.report._read import STUDY_FILE, read_json, read_table
 
 #: The per-trial metric compared.
 METRIC = "mean_position_error_m"
@@ -103,16 +102,7 @@ def trial_values(case: Path) -> dict[int, float]:
     CoopnavError
         A ``trials.parquet`` that cannot be read.
     """
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
     from coopnav.montecarlo import metric_by_trial
 
-    path = case / TRIALS_FILE
-    if not path.is_file():
-        return {}
-    try:
-        table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as err:
-        raise CoopnavError(f"{path}: not a readable Parquet table ({err}); {REWRITE}") from None
-    return metric_by_trial(table, METRIC)
+    table = read_table(case)
+    return {} if table is None else metric_by_trial(table, METRIC)
