@@ -16,7 +16,7 @@ from matplotlib.ticker import FuncFormatter
 from numpy.typing import NDArray
 
 from coopnav.atomic import write_atomic
-from coopnav.experiments._spec import metric_stat, metric_values
+from coopnav.experiments._spec import BOUND_METRIC, ERROR_METRIC, metric_stat, metric_values
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -25,12 +25,8 @@ if TYPE_CHECKING:
 FORMATS = ("png", "svg")
 #: Metadata that keeps a figure's bytes the same from run to run (no creation date).
 FIXED_METADATA: dict[str, dict[str, Any]] = {"png": {"Software": None}, "svg": {"Date": None}}
-#: The per-trial metric the study figures show, and its axis label.
-ERROR_METRIC = "mean_position_error_m"
+#: The axis label of the per-trial error the study figures show.
 ERROR_AXIS = "tracked UAV's error averaged over the flight (m)"
-#: The per-trial accuracy bound drawn next to the error (the group's posterior Cramer-Rao
-#: bound of the tracked UAV, averaged over the flight like the error).
-BOUND_METRIC = "crlb_drms_m"
 
 
 def save_png_svg(fig: Figure, out_dir: Path, stem: str) -> list[Path]:

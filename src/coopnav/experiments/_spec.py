@@ -26,6 +26,11 @@ from coopnav.montecarlo import Backend, BatchProgress, BatchResult
 
 #: Preset every study starts from.
 BASE_PRESET = "paper"
+#: The per-trial metric the studies report: the tracked UAV's error averaged over the flight.
+ERROR_METRIC = "mean_position_error_m"
+#: The per-trial accuracy bound reported next to it (the group's posterior Cramer-Rao bound
+#: of the tracked UAV, averaged over the flight like the error).
+BOUND_METRIC = "crlb_drms_m"
 
 #: What a study folder holds besides its cases: the study and the options it ran with.
 STUDY_FILE = "study.json"

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from coopnav.experiments._figures import write_error_boxes
 from coopnav.experiments._spec import (
+    ERROR_METRIC,
     Study,
     metric_stat,
     paired_ratio,
@@ -18,8 +19,6 @@ from coopnav.experiments._spec import (
 from coopnav.experiments.group_size import PAPER_MEAN_M, PAPER_STD_M
 
 SIZES = (1, 4, 8, 16)
-#: The per-trial error the table gives.
-METRIC = "mean_position_error_m"
 #: Map altitudes, m: the paper's map and the map continued up tenfold. The authors' code
 #: uses 3005 m; the paper says 3050 m (docs/method.md section 6).
 ALTITUDES_M = (305.0, 3050.0)
@@ -44,11 +43,11 @@ def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
         for alt in ALTITUDES_M:
             summary = summaries.get(alt, {})
             row[f"trials_{alt:g}m"] = summary.get("trials_done")
-            row[f"mean_{alt:g}m_m"] = metric_stat(summary, METRIC)
-            row[f"std_{alt:g}m_m"] = metric_stat(summary, METRIC, "std")
+            row[f"mean_{alt:g}m_m"] = metric_stat(summary, ERROR_METRIC)
+            row[f"std_{alt:g}m_m"] = metric_stat(summary, ERROR_METRIC, "std")
             row[f"bound_{alt:g}m_m"] = metric_stat(summary, "crlb_drms_m")
         pair = [case_label(alt, n) for alt in ALTITUDES_M]
-        row["ratio"] = (paired_ratio(*(trial_metric(folders[label], METRIC)
+        row["ratio"] = (paired_ratio(*(trial_metric(folders[label], ERROR_METRIC)
                                        for label in reversed(pair)))
                         if all(label in folders for label in pair) else None)
         row[f"paper_mean_{low:g}m_m"] = PAPER_MEAN_M[n]

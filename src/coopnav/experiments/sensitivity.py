@@ -9,6 +9,8 @@ from pathlib import Path
 
 from coopnav.experiments._figures import write_error_cdfs
 from coopnav.experiments._spec import (
+    BOUND_METRIC,
+    ERROR_METRIC,
     Report,
     Study,
     metric_stat,
@@ -21,9 +23,6 @@ from coopnav.experiments._spec import (
 
 #: Group size of every sensitivity sweep (the paper's baseline).
 N_UAVS = 8
-#: The per-trial error the sweep's table gives, and its bound.
-METRIC = "mean_position_error_m"
-BOUND_METRIC = "crlb_drms_m"
 
 
 @dataclass(frozen=True)
@@ -56,7 +55,7 @@ def sweep_report(sweep: Sweep) -> Report:
     def report(folders: dict[str, Path], out_dir: Path) -> list[Path]:
         rows = []
         base = sweep.label(sweep.baseline)
-        base_errors = trial_metric(folders[base], METRIC) if base in folders else {}
+        base_errors = trial_metric(folders[base], ERROR_METRIC) if base in folders else {}
         for value in sweep.values:
             label = sweep.label(value)
             if label not in folders:
@@ -66,11 +65,11 @@ def sweep_report(sweep: Sweep) -> Report:
                 sweep.quantity: value,
                 "baseline": "yes" if value == sweep.baseline else "",
                 "trials": summary["trials_done"],
-                "mean_m": metric_stat(summary, METRIC),
-                "std_m": metric_stat(summary, METRIC, "std"),
-                "median_m": metric_stat(summary, METRIC, "median"),
-                "p95_m": metric_stat(summary, METRIC, "p95"),
-                "ratio_to_baseline": paired_ratio(trial_metric(folders[label], METRIC),
+                "mean_m": metric_stat(summary, ERROR_METRIC),
+                "std_m": metric_stat(summary, ERROR_METRIC, "std"),
+                "median_m": metric_stat(summary, ERROR_METRIC, "median"),
+                "p95_m": metric_stat(summary, ERROR_METRIC, "p95"),
+                "ratio_to_baseline": paired_ratio(trial_metric(folders[label], ERROR_METRIC),
                                                   base_errors),
                 "bound_m": metric_stat(summary, BOUND_METRIC),
                 "efficiency": metric_stat(summary, "efficiency"),
