@@ -62,7 +62,7 @@ heading, gamma = rng.uniform(-3, 3, m), rng.normal(0, 0.01, m)
 trig = np.vstack([np.cos(heading), np.sin(heading), np.cos(gamma), np.sin(gamma)])
 kernels.propagate(x, y, heading, gamma, trig, np.array([20.0, 21.0]), np.array([0.01, -0.02]),
                   0.1, np.uint64(99), 5.0, 0.1, 1e-4, True, np.zeros(m), np.zeros(m), 0.0, 0.0,
-                  False)
+                  False, np.zeros(m), 1.0, 0.0, 0.0, False)
 values = np.full((50, 64), np.nan)
 values[:, :60] = np.sin(np.arange(60 * 50) / 17.0).reshape(50, 60) * 100.0
 rel = rng.normal(0.0, 100.0, (7, 2))

@@ -187,28 +187,32 @@ KEY = np.uint64(0x0123456789ABCDEF)
 
 
 def no_biases() -> tuple:
-    """The bias arguments of ``propagate`` for a filter without bias states."""
-    return np.zeros(M), np.zeros(M), 0.0, 0.0, False
+    """The bias and regime arguments of ``propagate`` for a filter without bias states and
+    with one noise."""
+    return np.zeros(M), np.zeros(M), 0.0, 0.0, False, np.zeros(M), 1.0, 0.0, 0.0, False
 
 
+@pytest.mark.parametrize("with_regimes", [False, True])
 @pytest.mark.parametrize("with_biases", [False, True])
 @pytest.mark.parametrize("with_gamma", [True, False])
-def test_propagate_matches_reference(with_gamma, with_biases):
+def test_propagate_matches_reference(with_gamma, with_biases, with_regimes):
     rng = np.random.default_rng(8)
     state = [rng.normal(1e4, 300, M), rng.normal(5e3, 300, M), rng.normal(0, 0.1, M),
              rng.normal(0, 0.01, M)]
     biases = [rng.normal(0, 0.05, M), rng.normal(0, 1e-4, M)] if with_biases else \
         [np.zeros(M), np.zeros(M)]
+    wide = (rng.random(M) < 0.3).astype(float)
     # Unwrapped headings, one beyond the polynomial sine's range.
     state[2][:3] = [1e3, -2.5e5, 3 * _vector_math.SINCOS_LIMIT]
     speed, yaw_rate = _odometry(rng, 2)
     moved = {}
     for module in (kernels, reference):
-        rows = [a.copy() for a in state + biases]
+        rows = [a.copy() for a in state + biases + [wide]]
         trig = np.vstack([np.cos(state[2]), np.sin(state[2]), np.cos(state[3]),
                           np.sin(state[3])])
         module.propagate(*rows[:4], trig, speed, yaw_rate, 0.1, KEY, 3.0, 1e-3, 2e-5,
-                         with_gamma, rows[4], rows[5], 1e-3, 1e-6, with_biases)
+                         with_gamma, rows[4], rows[5], 1e-3, 1e-6, with_biases, rows[6], 5.0,
+                         0.2, 0.4, with_regimes)
         moved[module] = rows, trig
     (got, trig), (expected, expected_trig) = moved[kernels], moved[reference]
     for g, e in zip(got, expected, strict=True):
@@ -219,6 +223,9 @@ def test_propagate_matches_reference(with_gamma, with_biases):
         np.testing.assert_array_equal(expected[3], state[3])
     # The biases walk only when the filter has them.
     assert np.array_equal(got[4], biases[0]) != with_biases
+    # The regimes switch only when the filter has two, and stay 0 or 1.
+    assert np.array_equal(got[6], wide) != with_regimes
+    assert set(np.unique(got[6])) <= {0.0, 1.0}
     # The kept cosines and sines are those of the new angles.
     angles = np.vstack([got[2], got[2], got[3], got[3]])
     np.testing.assert_allclose(trig[::2], np.cos(angles[::2]), rtol=0, atol=1e-15)

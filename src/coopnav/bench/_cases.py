@@ -333,7 +333,7 @@ def kernel_floor(settings: BenchSettings, log: Log) -> dict[str, Any]:
     propagate_s = best_of(lambda: kernels.propagate(
         px.copy(), py.copy(), heading.copy(), pgamma.copy(), trig.copy(), speed, yaw_rate, dt,
         key, sigma_v, sigma_yaw_rate, BENCH_GAMMA_SIGMA_RAD, True, no_biases, no_biases, 0.0,
-        0.0, False),
+        0.0, False, no_biases, 1.0, 0.0, 0.0, False),
         repeats, budget)
     weigh_s = {n: _weigh_time(n, m, rng, repeats, budget) for n in (TRIAL_UAVS, SCALE_UAVS)}
     steps = round(settings.trial_duration_s / radio_step_s())

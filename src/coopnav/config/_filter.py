@@ -107,6 +107,18 @@ class FilterConfig(Section):
     odometry_bias_walk: float = Field(
         0.1, ge=0, le=10, description="with odometry_biases = estimated: each bias's random "
         "walk over an hour, as a fraction of its prior std")
+    wide_noise_share: float = Field(
+        0.0, ge=0, lt=1, description="share of the particles that move, at any time, with "
+        "the wide process noise (wide_noise_scale) in place of process_noise_scale, each "
+        "switching between the two as a Markov chain, so the weights find which the "
+        "readings support (docs/method.md section 4); 0: one noise (the paper)",
+        json_schema_extra={"earlier": 0.0})
+    wide_noise_scale: float = Field(
+        10.0, gt=0, description="with wide_noise_share > 0: the wide process noise as a "
+        "multiple of the odometry noise")
+    wide_noise_dwell_s: float = Field(
+        300.0, gt=0, description="with wide_noise_share > 0: how long a particle stays with "
+        "the wide noise on average, s")
     offsets: Literal["none", "estimated"] = Field(
         "none", description="magnetic offsets of the readings (magnetometer bias and drift, "
         "map error): none (the paper) or estimated per UAV in the particle filter, "

@@ -24,6 +24,8 @@ from coopnav.estimation.motion import moved, turned
 #: Particles per block of the loops: the UAV loop runs over a block's particles, which stay
 #: in cache with their rotated offsets (about 40 kB a block).
 BLOCK = 512
+#: 1 / sqrt(2): a standard normal ``n`` is uniform as ``erfc(-n / sqrt(2)) / 2``.
+SQRT_HALF = math.sqrt(0.5)
 
 
 @numba.njit(parallel=True, nogil=True, cache=True)
@@ -173,13 +175,17 @@ def log_likelihood(likelihood, scale, px, py, cos_gamma, sin_gamma, rel_xy, read
 
 @numba.njit(parallel=True, nogil=True, cache=True)
 def propagate(px, py, ph, pg, trig, speed, yaw_rate, dt, key, sigma_v, sigma_w, sigma_gamma,
-              step_gamma, bias_v, bias_w, walk_v, walk_w, step_biases):
-    """Move every particle in place through ``K`` odometry samples, then step ``gamma`` and
-    the odometry biases.
+              step_gamma, bias_v, bias_w, walk_v, walk_w, step_biases, wide, wide_factor,
+              enter, leave, step_regimes):
+    """Switch every particle's process-noise regime, move it in place through ``K`` odometry
+    samples, then step ``gamma`` and the odometry biases.
 
-    Per sample ``k``, with the particle's own noisy odometry less its biases
-    ``v = speed[k] - b_v + sigma_v n[2k]`` and ``w = yaw_rate[k] - b_w + sigma_w n[2k+1]``,
-    the paper's model (Yang et al., 2020, section III.C, eq. 13: the EKF's eq. 6 per particle,
+    If ``step_regimes``, a particle first switches regime: from the one noise to the wide one
+    when ``u < enter``, back when ``u < leave``, ``u = Phi(n[D-1])`` uniform. Per sample
+    ``k``, with the particle's own noisy odometry less its biases
+    ``v = speed[k] - b_v + f sigma_v n[2k]`` and ``w = yaw_rate[k] - b_w + f sigma_w n[2k+1]``
+    (``f`` is 1, or ``wide_factor`` for a particle in the wide regime), the paper's model
+    (Yang et al., 2020, section III.C, eq. 13: the EKF's eq. 6 per particle,
     :func:`coopnav.estimation.motion.turned` and :func:`~coopnav.estimation.motion.moved`)::
 
         th += dt w;  x += dt v cos(th);  y += dt v sin(th)
@@ -188,7 +194,7 @@ def propagate(px, py, ph, pg, trig, speed, yaw_rate, dt, key, sigma_v, sigma_w, 
     ``gamma += sigma_gamma n[2K]``; if ``step_biases``, the biases' random walks
     ``b_v += walk_v n[2K+1]``, ``b_w += walk_w n[2K+2]``. The draws ``n`` of particle ``p``
     are column ``p`` of :func:`coopnav.estimation._vector_math.standard_normals` with
-    ``D = 2K + 1`` rows, or ``2K + 3`` with the biases.
+    ``D = 2K + 1`` rows, two more with the biases and one more with the regimes.
 
     Parameters
     ----------
@@ -215,10 +221,19 @@ def propagate(px, py, ph, pg, trig, speed, yaw_rate, dt, key, sigma_v, sigma_w, 
         The biases' random-walk sigmas per call (m/s, rad/s).
     step_biases
         Whether to step the biases (False for a filter without them).
+    wide
+        ``(M,)`` each particle's regime, 1.0 for the wide noise and 0.0 for the one noise,
+        updated in place; all zero for a filter with one noise.
+    wide_factor
+        The wide noise over the one noise.
+    enter, leave
+        This call's probabilities of switching to the wide noise and back.
+    step_regimes
+        Whether to switch the regimes (False for a filter with one noise).
     """
     m = px.size
     n_samples = speed.size
-    rows = 2 * n_samples + 1 + (2 if step_biases else 0)
+    rows = 2 * n_samples + 1 + (2 if step_biases else 0) + (1 if step_regimes else 0)
     for b in numba.prange((m + BLOCK - 1) // BLOCK):
         start = b * BLOCK
         size = min(BLOCK, m - start)
@@ -232,14 +247,26 @@ def propagate(px, py, ph, pg, trig, speed, yaw_rate, dt, key, sigma_v, sigma_w, 
         cos_a = np.empty(size)
         noise_v = np.empty(size)
         noise_w = np.empty(size)
+        s_v = np.full(size, sigma_v)
+        s_w = np.full(size, sigma_w)
+        if step_regimes:
+            block_normals(key, start, rows, rows - 1, noise_v)
+            for q in range(size):
+                u = 0.5 * math.erfc(-noise_v[q] * SQRT_HALF)
+                was_wide = wide[start + q] > 0.5
+                now_wide = (u >= leave) if was_wide else (u < enter)
+                wide[start + q] = 1.0 if now_wide else 0.0
+                f = wide_factor if now_wide else 1.0
+                s_v[q] = sigma_v * f
+                s_w[q] = sigma_w * f
         for k in range(n_samples):
             block_normals(key, start, rows, 2 * k, noise_v)
             block_normals(key, start, rows, 2 * k + 1, noise_w)
             for q in range(size):
-                angle[q] = turned(angle[q], yaw_rate[k] - b_w[q] + sigma_w * noise_w[q], dt)
+                angle[q] = turned(angle[q], yaw_rate[k] - b_w[q] + s_w[q] * noise_w[q], dt)
             block_sin_cos(angle, sin_a, cos_a)
             for q in range(size):
-                x[q], y[q] = moved(x[q], y[q], speed[k] - b_v[q] + sigma_v * noise_v[q], dt,
+                x[q], y[q] = moved(x[q], y[q], speed[k] - b_v[q] + s_v[q] * noise_v[q], dt,
                                    cos_a[q], sin_a[q])
         px[start:start + size] = x
         py[start:start + size] = y

@@ -11,7 +11,10 @@ With a model of the readings' magnetic offsets (:mod:`coopnav.estimation.offsets
 section 9) each particle also carries the offsets' means, Rao-Blackwellized: one covariance and
 one Kalman gain for all, applied in the weights' loop. With the odometry's turn-on biases
 estimated (:class:`OdometryBiases`, docs/method.md section 4) each particle carries its own
-speed and yaw-rate bias, taken off its odometry as it moves.
+speed and yaw-rate bias, taken off its odometry as it moves. With two process-noise regimes
+(``wide_noise_share > 0``, docs/method.md section 4) each particle also carries its regime,
+switched as a Markov chain: the weights then choose between the one noise and a wide one that
+covers an error the filter is not told of, as the readings say.
 The loops run in a backend (:mod:`coopnav.estimation.backends`): compiled, or NumPy for trying
 a model out; every random number is drawn here from the filter's NumPy Generator, so one seed
 gives one result.
@@ -60,6 +63,8 @@ RESPREAD_MAX_M = 5000.0
 
 #: The rows of the odometry's biases, when the filter estimates them.
 BIAS_STATES = ("speed_bias", "yaw_rate_bias")
+#: The row of each particle's process-noise regime (1.0: the wide noise), with two regimes.
+REGIME_STATE = "wide_noise"
 #: Seconds in the hour that :attr:`OdometryBiases.walk` is given over.
 HOUR_S = 3600.0
 
@@ -105,9 +110,11 @@ class _Rows(NamedTuple):
     offsets: slice
     #: The speed and yaw-rate biases (None without them).
     biases: tuple[int, int] | None
+    #: The process-noise regime (None with one noise).
+    wide: int | None
 
 
-def _rows(layout: StateLayout, offsets: tuple[str, ...], biases: bool) -> _Rows:
+def _rows(layout: StateLayout, offsets: tuple[str, ...], biases: bool, regimes: bool) -> _Rows:
     row = layout.row
     trig = slice(row("cos_heading"), row("sin_gamma") + 1)
     if layout.rows[trig] != ("cos_heading", "sin_heading", "cos_gamma", "sin_gamma"):
@@ -117,7 +124,8 @@ def _rows(layout: StateLayout, offsets: tuple[str, ...], biases: bool) -> _Rows:
         raise ValueError("the weights need the offset states in a row")
     return _Rows(row("x"), row("y"), row("heading"), row("gamma"), row("cos_gamma"),
                  row("sin_gamma"), trig, slice(first, first + len(offsets)),
-                 (row(BIAS_STATES[0]), row(BIAS_STATES[1])) if biases else None)
+                 (row(BIAS_STATES[0]), row(BIAS_STATES[1])) if biases else None,
+                 row(REGIME_STATE) if regimes else None)
 
 
 class FilterEvent(NamedTuple):
@@ -161,6 +169,13 @@ class ParticleFilterSettings:
     backend
         Name of the loops' backend in :data:`coopnav.estimation.backends.BACKENDS`:
         ``"numba"`` (compiled) or ``"numpy"`` (the same numbers within 1e-9, slower).
+    wide_noise_share
+        The share of particles that move with the wide process noise at any time (the
+        stationary share of the regimes' Markov chain); 0: one noise (the paper).
+    wide_noise_scale
+        The wide process noise as a multiple of the odometry noise.
+    wide_noise_dwell_s
+        Mean time a particle stays in the wide regime, s.
     """
 
     n_particles: int
@@ -173,6 +188,9 @@ class ParticleFilterSettings:
     likelihood: str = "gaussian"
     likelihood_dof: float = 4.0
     backend: str = "numba"
+    wide_noise_share: float = 0.0
+    wide_noise_scale: float = 10.0
+    wide_noise_dwell_s: float = 300.0
 
     def __post_init__(self) -> None:
         if self.likelihood not in LIKELIHOODS:
@@ -195,6 +213,23 @@ class ParticleFilterSettings:
             raise ValueError("likelihood_sigma_scale and process_noise_scale must be > 0")
         if min(self.gamma_sigma_rad, self.jitter_m) < 0:
             raise ValueError("gamma_sigma_rad and jitter_m must be >= 0")
+        if not 0 <= self.wide_noise_share < 1:
+            raise ValueError(f"wide_noise_share must be in [0, 1), got {self.wide_noise_share}")
+        if min(self.wide_noise_scale, self.wide_noise_dwell_s) <= 0:
+            raise ValueError("wide_noise_scale and wide_noise_dwell_s must be > 0")
+
+    @property
+    def regimes(self) -> bool:
+        """Whether the particles switch between two process noises."""
+        return self.wide_noise_share > 0
+
+    def switch_probabilities(self, dt_s: float) -> tuple[float, float]:
+        """The probabilities that a particle switches to the wide noise and back over
+        ``dt_s`` seconds: leaving at the rate ``1 / wide_noise_dwell_s``, entering so that
+        ``wide_noise_share`` of the particles are wide in the chain's steady state."""
+        leave = -math.expm1(-dt_s / self.wide_noise_dwell_s)
+        share = self.wide_noise_share
+        return min(1.0, leave * share / (1.0 - share)), leave
 
     @classmethod
     def from_config(cls, config: FilterConfig) -> ParticleFilterSettings:
@@ -210,6 +245,9 @@ class ParticleFilterSettings:
             likelihood=config.likelihood,
             likelihood_dof=config.likelihood_dof,
             backend=config.backend,
+            wide_noise_share=config.wide_noise_share,
+            wide_noise_scale=config.wide_noise_scale,
+            wide_noise_dwell_s=config.wide_noise_dwell_s,
         )
 
 
@@ -267,9 +305,10 @@ class MagneticParticleFilter:
         self.odometry_biases = odometry_biases
         names = () if offsets is None else offsets.names
         biases = () if odometry_biases is None else BIAS_STATES
-        self._layout = StateLayout(linear=(*CML_LAYOUT.linear, *biases, *names),
+        regime = (REGIME_STATE,) if settings.regimes else ()
+        self._layout = StateLayout(linear=(*CML_LAYOUT.linear, *biases, *regime, *names),
                                    angles=CML_LAYOUT.angles)
-        self._rows = _rows(self._layout, names, odometry_biases is not None)
+        self._rows = _rows(self._layout, names, odometry_biases is not None, settings.regimes)
         self._backend = BACKENDS[settings.backend]
         likelihood = LIKELIHOODS[settings.likelihood]
         self._likelihood = likelihood
@@ -294,7 +333,10 @@ class MagneticParticleFilter:
             prior = np.array([odometry_biases.sigma_v_mps, odometry_biases.sigma_yaw_rate_rps])
             self._state[list(self._rows.biases or ())] = (
                 prior[:, None] * rng.standard_normal((2, m)))
-        # A filter without bias states moves its particles by the odometry less zero.
+        if self._rows.wide is not None:
+            self._state[self._rows.wide] = rng.random(m) < settings.wide_noise_share
+        # A filter without bias states moves its particles by the odometry less zero, and one
+        # with one noise has every particle in the one regime.
         self._zero_biases = np.zeros(m)
         self._offset_covariance, self._offset_time_s = self._start_offsets(offset_prior)
         self._offsets_out = np.empty((len(names), m))
@@ -316,7 +358,8 @@ class MagneticParticleFilter:
                 sigma_v_mps: float, sigma_yaw_rate_rps: float,
                 gamma_sigma_rad: float | None = None) -> None:
         """Propagate the particles through ``K`` odometry samples (eq. 13), each particle's
-        less its own odometry biases when it has them, then step gamma and the biases.
+        less its own odometry biases when it has them and with its regime's noise, then step
+        gamma and the biases.
 
         Parameters
         ----------
@@ -327,7 +370,7 @@ class MagneticParticleFilter:
             Time of one odometry sample, s.
         sigma_v_mps, sigma_yaw_rate_rps
             The odometry's noise sigmas; each particle's own speed and yaw rate get
-            ``process_noise_scale`` times them.
+            ``process_noise_scale`` times them (``wide_noise_scale`` times in the wide regime).
         gamma_sigma_rad
             This step's random-walk sigma of ``gamma``, rad (the cooperative estimator's,
             from the EKF's rotation uncertainty); ``None``: ``settings.gamma_sigma_rad``.
@@ -342,18 +385,24 @@ class MagneticParticleFilter:
         scale = self.settings.process_noise_scale
         state, rows = self._state, self._rows
         biases = self.odometry_biases
-        bias_v = bias_w = self._zero_biases
+        bias_v = bias_w = wide = self._zero_biases
         walk_v = walk_w = 0.0
         if biases is not None and rows.biases is not None:
             bias_v, bias_w = state[rows.biases[0]], state[rows.biases[1]]
             walk_v, walk_w = biases.walk_sigmas(speed.size * float(dt_s))
+        enter, leave = 0.0, 0.0
+        if rows.wide is not None:
+            wide = state[rows.wide]
+            enter, leave = self.settings.switch_probabilities(speed.size * float(dt_s))
         self._backend.propagate(state[rows.x], state[rows.y], state[rows.heading],
                                 state[rows.gamma], state[rows.trig], speed, yaw_rate,
                                 float(dt_s), key, scale * sigma_v_mps,
                                 scale * sigma_yaw_rate_rps,
                                 self.settings.gamma_sigma_rad if gamma_sigma_rad is None
                                 else gamma_sigma_rad, self.with_gamma, bias_v, bias_w,
-                                walk_v, walk_w, biases is not None)
+                                walk_v, walk_w, biases is not None, wide,
+                                self.settings.wide_noise_scale / scale, enter, leave,
+                                rows.wide is not None)
 
     def update(self, rel_xy: ArrayLike, readings_nt: ArrayLike, sigma_mag_nt: ArrayLike,
                time_s: float) -> None:
@@ -428,6 +477,13 @@ class MagneticParticleFilter:
         Angles are circular means, in (-pi, pi].
         """
         return self._layout.estimate(self._weighted_means(), self.state_names)
+
+    def wide_noise_share(self) -> float:
+        """The weight of the particles in the wide process-noise regime: how strongly the
+        readings say the one noise does not cover the UAV's motion; 0 with one noise."""
+        if self._rows.wide is None:
+            return 0.0
+        return float(self._weighted_means()[self._rows.wide])
 
     def odometry_bias_estimate(self) -> NDArray[np.float64]:
         """The weighted mean of the particles' speed (m/s) and yaw-rate (rad/s) biases

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import special
 
 from coopnav.estimation._vector_math import DRAW_STRIDE, ZIGGURAT_F, ZIGGURAT_X
 from coopnav.estimation.likelihoods import of_parameters
@@ -103,17 +104,25 @@ def propagate(px: NDArray[np.float64], py: NDArray[np.float64], ph: NDArray[np.f
               yaw_rate: NDArray[np.float64], dt: float, key: np.uint64, sigma_v: float,
               sigma_w: float, sigma_gamma: float, step_gamma: bool,
               bias_v: NDArray[np.float64], bias_w: NDArray[np.float64], walk_v: float,
-              walk_w: float, step_biases: bool) -> None:
-    """:func:`coopnav.estimation.kernels.propagate`: every particle through the ``K``
-    odometry samples with its own noisy odometry less its biases (eq. 13,
-    :func:`motion.step_arrays <coopnav.estimation.motion.step_arrays>`), then gamma's and the
-    biases' random walks, in place."""
-    rows = 2 * speed.size + 1 + (2 if step_biases else 0)
+              walk_w: float, step_biases: bool, wide: NDArray[np.float64], wide_factor: float,
+              enter: float, leave: float, step_regimes: bool) -> None:
+    """:func:`coopnav.estimation.kernels.propagate`: every particle's noise regime switched,
+    then the particle through the ``K`` odometry samples with its own noisy odometry less its
+    biases (eq. 13, :func:`motion.step_arrays <coopnav.estimation.motion.step_arrays>`),
+    then gamma's and the biases' random walks, in place."""
+    rows = 2 * speed.size + 1 + (2 if step_biases else 0) + (1 if step_regimes else 0)
     noise = standard_normals(int(key), rows, px.size)
+    s_v = np.full(px.size, sigma_v)
+    s_w = np.full(px.size, sigma_w)
+    if step_regimes:
+        u = 0.5 * special.erfc(-noise[rows - 1] * math.sqrt(0.5))
+        wide[:] = np.where(wide > 0.5, u >= leave, u < enter)
+        s_v = np.where(wide > 0.5, sigma_v * wide_factor, sigma_v)
+        s_w = np.where(wide > 0.5, sigma_w * wide_factor, sigma_w)
     x, y, heading = px, py, ph
     for k in range(speed.size):
-        x, y, heading = step_arrays(x, y, heading, speed[k] - bias_v + sigma_v * noise[2 * k],
-                                    yaw_rate[k] - bias_w + sigma_w * noise[2 * k + 1], dt)
+        x, y, heading = step_arrays(x, y, heading, speed[k] - bias_v + s_v * noise[2 * k],
+                                    yaw_rate[k] - bias_w + s_w * noise[2 * k + 1], dt)
     px[:], py[:], ph[:] = x, y, heading
     if speed.size:
         trig[0], trig[1] = np.cos(heading), np.sin(heading)
