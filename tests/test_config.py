@@ -69,11 +69,15 @@ def test_defaults_and_the_paper_preset_are_the_papers_values():
         assert config.trajectory.start_sigma_m == 1.0
     assert "paper" in PRESETS
     # The paper's particle filter leaves the odometry's biases to ten times its noise (the
-    # authors' code), and so do the defaults: it also covers an unmodelled initial error.
-    for config in (resolve_config(preset="paper"), Config()):
-        assert (config.filter.odometry_biases, config.filter.process_noise_scale) == (
-            "none", 10.0)
-    assert resolve_config(preset="paper").filter.ekf_noise == "authors"
+    # authors' code); coopnav's estimates them, moves with twice the noise, and keeps a
+    # tenth of its particles on the authors' ten times for an error it is not told of.
+    paper = resolve_config(preset="paper").filter
+    assert (paper.ekf_noise, paper.odometry_biases, paper.process_noise_scale,
+            paper.wide_noise_share) == ("authors", "none", 10.0, 0.0)
+    default = Config().filter
+    assert (default.ekf_noise, default.odometry_biases, default.process_noise_scale,
+            default.wide_noise_share, default.wide_noise_scale) == (
+        "consistent", "estimated", 2.0, 0.1, 10.0)
 
 
 @pytest.mark.parametrize(("item", "key", "expected"), [

@@ -21,7 +21,8 @@ SAVED = Path(__file__).parent / "data" / "regression_trials.npz"
 ARRAYS = ("estimate", "filter_estimate", "crl_xy_m", "ess")
 #: The particle filter of the paper and of the defaults (no bias states, ten times the
 #: odometry's noise), named: the cases saved before the bias states came keep it.
-PAPER_PF = ["filter.odometry_biases=none", "filter.process_noise_scale=10"]
+PAPER_PF = ["filter.odometry_biases=none", "filter.process_noise_scale=10",
+            "filter.wide_noise_share=0"]
 #: name: (seed, overrides); 1-2 minutes of flight at a few hundred particles.
 CASES: dict[str, tuple[int, list[str]]] = {
     "tracked-4": (1, ["scenario.n_uavs=4", "scenario.duration_s=60", "filter.particles=400",
@@ -39,7 +40,9 @@ CASES: dict[str, tuple[int, list[str]]] = {
     "tracked-4-biases": (5, ["scenario.n_uavs=4", "scenario.duration_s=60",
                              "filter.particles=400", "filter.mode=tracked",
                              "filter.odometry_biases=estimated",
-                             "filter.process_noise_scale=2"]),
+                             "filter.process_noise_scale=2", "filter.wide_noise_share=0"]),
+    "tracked-4-defaults": (5, ["scenario.n_uavs=4", "scenario.duration_s=60",
+                               "filter.particles=400", "filter.mode=tracked"]),
 }
 
 

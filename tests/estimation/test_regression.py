@@ -31,6 +31,7 @@ def test_a_short_trial_equals_its_saved_results(name, saved, navigation_map):
     assert_saved(fly(name, navigation_map), saved, name)
 
 
-@pytest.mark.parametrize("name", ["tracked-4", "per-vehicle-3-student-t", "tracked-4-biases"])
+@pytest.mark.parametrize("name", ["tracked-4", "per-vehicle-3-student-t", "tracked-4-biases",
+                                  "tracked-4-defaults"])
 def test_the_numpy_backend_flies_the_same_trial(name, saved, navigation_map):
     assert_saved(fly(name, navigation_map, "filter.backend=numpy"), saved, name)

@@ -169,7 +169,8 @@ def test_a_model_option_added_since_reads_at_the_value_that_flew_before_it(
     # The key declares what flew before it, and an old file reads as that, whatever the
     # default; a key that declares nothing is left to its default.
     earlier = with_earlier_values({"filter": {"particles": 500}})
-    assert earlier["filter"] == {"particles": 500, "odometry_biases": "none"}
+    assert earlier["filter"] == {"particles": 500, "odometry_biases": "none",
+                                 "wide_noise_share": 0.0}
 
 
 def test_a_key_missing_from_the_folder_at_another_value_is_a_different_config(

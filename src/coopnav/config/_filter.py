@@ -47,10 +47,9 @@ class FilterConfig(Section):
         1.0, gt=0, description="likelihood sigma as a multiple of sensors.sigma_mag_nt"
     )
     process_noise_scale: float = Field(
-        10.0, gt=0, description="particle propagation noise as a multiple of the odometry "
-        "noise: the authors' 10, which covers the odometry's biases and an initial error "
-        "the filter is not told of (2 does better with odometry_biases = estimated, but not "
-        "with such an error: docs/tuning.md)"
+        2.0, gt=0, description="particle propagation noise as a multiple of the odometry "
+        "noise: 2 with the odometry's biases estimated; the paper preset's 10, the authors', "
+        "covers the biases when they are not (docs/tuning.md)"
     )
     gamma_sigma_deg: float | None = Field(
         None, ge=0, description="random-walk sigma of the group rotation gamma per radio "
@@ -100,7 +99,7 @@ class FilterConfig(Section):
         json_schema_extra=lambda schema: _list_choices(schema, "backend"),
     )
     odometry_biases: Literal["none", "estimated"] = Field(
-        "none", description="the odometry's turn-on speed and yaw-rate biases: none (the "
+        "estimated", description="the odometry's turn-on speed and yaw-rate biases: none (the "
         "paper: the process noise covers them) or estimated, each particle carrying its own, "
         "drawn from the sensors' bias prior (sensors.bias_fraction; docs/method.md section 4)",
         json_schema_extra={"earlier": "none"})
@@ -108,10 +107,11 @@ class FilterConfig(Section):
         0.1, ge=0, le=10, description="with odometry_biases = estimated: each bias's random "
         "walk over an hour, as a fraction of its prior std")
     wide_noise_share: float = Field(
-        0.0, ge=0, lt=1, description="share of the particles that move, at any time, with "
+        0.1, ge=0, lt=1, description="share of the particles that move, at any time, with "
         "the wide process noise (wide_noise_scale) in place of process_noise_scale, each "
         "switching between the two as a Markov chain, so the weights find which the "
-        "readings support (docs/method.md section 4); 0: one noise (the paper)",
+        "readings support: an error the filter is not told of (docs/method.md section 4); "
+        "0: one noise (the paper)",
         json_schema_extra={"earlier": 0.0})
     wide_noise_scale: float = Field(
         10.0, gt=0, description="with wide_noise_share > 0: the wide process noise as a "

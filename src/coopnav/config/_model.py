@@ -86,11 +86,11 @@ class Config(Section):
 
 #: Named starting points. ``paper``: the paper's baseline (the defaults with the authors' EKF
 #: noise, docs/method.md section 3, and their particle filter: the odometry's biases left to
-#: ten times its noise, section 4). ``demo``: what
+#: ten times its noise, one noise for every particle, section 4). ``demo``: what
 #: ``coopnav run`` flies with no arguments: 4 UAVs for 5 minutes, 2,000 particles
 #: (docs/method.md section 4: 2,000 did as well as 10,000), done in well under a minute.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"filter": {"ekf_noise": "authors", "odometry_biases": "none",
-                         "process_noise_scale": 10.0}},
+                         "process_noise_scale": 10.0, "wide_noise_share": 0.0}},
     "demo": {"scenario": {"n_uavs": 4, "duration_s": 300.0}, "filter": {"particles": 2000}},
 }
