@@ -6,17 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from lane_flight import DT_S, SIGMA_V_MPS, SPEED_MPS, fly_lanes
 
 from coopnav.config import FilterConfig
 from coopnav.estimation import kernels, reference
 from coopnav.estimation.particle import MagneticParticleFilter, ParticleFilterSettings
 from coopnav.maps import synthetic_map
-
-SIGMA_V_MPS = 0.3
-SIGMA_YAW_RATE_RPS = math.radians(0.005)
-SIGMA_MAG_NT = 10.0
-DT_S = 0.1
-SPEED_MPS = 50.0
 
 
 def settings(share: float, dwell_s: float = 300.0, scale: float = 2.0) -> ParticleFilterSettings:
@@ -86,23 +81,13 @@ def field_map(tmp_path_factory):
 def fly_with_an_error_not_told(field_map, share: float, seed: int, flight_s: float = 500.0):
     """Four UAVs east along lanes 1 km apart; the filter starts 50 m off and believes the
     heading 1 deg off (its sigma 0.1 deg). Returns the errors and the wide regime's weight."""
-    rng = np.random.default_rng(seed)
-    rel = np.column_stack([np.zeros(4), 1000.0 * np.arange(4)])
     truth = np.array([2000.0, 3500.0])
     pf = MagneticParticleFilter(field_map, settings(share), [*(truth + 50.0), math.radians(1)],
                                 1.0, math.radians(0.1), np.random.default_rng(seed + 100),
                                 with_gamma=True)
     errors, shares = [], []
-    for k in range(int(flight_s / (2 * DT_S))):
-        speed = SPEED_MPS + rng.normal(0, SIGMA_V_MPS, 2)
-        yaw_rate = rng.normal(0, SIGMA_YAW_RATE_RPS, 2)
-        truth[0] += SPEED_MPS * 2 * DT_S
-        positions = truth + rel
-        readings = (field_map.interpolate(positions[:, 0], positions[:, 1])
-                    + rng.normal(0, SIGMA_MAG_NT, 4))
-        pf.predict(speed, yaw_rate, DT_S, SIGMA_V_MPS, SIGMA_YAW_RATE_RPS, 0.0)
-        pf.update(rel, readings, np.full(4, SIGMA_MAG_NT), (k + 1) * 2 * DT_S)
-        errors.append(math.hypot(*(pf.estimate()[:2] - truth)))
+    for error in fly_lanes(field_map, pf, truth, np.random.default_rng(seed), flight_s):
+        errors.append(error)
         shares.append(pf.wide_noise_share())
     return np.array(errors), np.array(shares)
 

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from lane_flight import fly_lanes
 
 from coopnav.config import FilterConfig, resolve_config
 from coopnav.estimation.cooperative import odometry_biases
@@ -16,11 +17,6 @@ from coopnav.estimation.particle import (
 from coopnav.maps import synthetic_map
 from coopnav.sensors import SensorModel
 
-SIGMA_V_MPS = 0.3
-SIGMA_YAW_RATE_RPS = math.radians(0.005)
-SIGMA_MAG_NT = 10.0
-DT_S = 0.1
-SPEED_MPS = 50.0
 FLIGHT_S = 300.0
 #: Turn-on biases far beyond the paper's (a tenth of the white noise's sigma), so that they
 #: tell within minutes: 1 m/s and 0.02 deg/s (72 deg/h).
@@ -39,25 +35,14 @@ def field_map(tmp_path_factory):
 def fly(field_map, biases: OdometryBiases | None, scale: float, seed: int):
     """Four UAVs east along lanes 1 km apart; the filter has UAV 0's biased odometry and
     every UAV's reading each 0.2 s. Returns the errors and the filter's bias estimate."""
-    rng = np.random.default_rng(seed)
-    rel = np.column_stack([np.zeros(4), 1000.0 * np.arange(4)])
     truth = np.array([2000.0, 3500.0])
     settings = ParticleFilterSettings.from_config(
-        FilterConfig(particles=1000, process_noise_scale=scale))
+        FilterConfig(particles=1000, process_noise_scale=scale, wide_noise_share=0.0))
     pf = MagneticParticleFilter(field_map, settings, [*truth, 0.0], 1.0, math.radians(0.1),
                                 np.random.default_rng(seed + 100), with_gamma=True,
                                 odometry_biases=biases)
-    errors = []
-    for k in range(int(FLIGHT_S / (2 * DT_S))):
-        speed = SPEED_MPS + BIAS_V_MPS + rng.normal(0, SIGMA_V_MPS, 2)
-        yaw_rate = BIAS_W_RPS + rng.normal(0, SIGMA_YAW_RATE_RPS, 2)
-        truth[0] += SPEED_MPS * 2 * DT_S
-        positions = truth + rel
-        readings = (field_map.interpolate(positions[:, 0], positions[:, 1])
-                    + rng.normal(0, SIGMA_MAG_NT, 4))
-        pf.predict(speed, yaw_rate, DT_S, SIGMA_V_MPS, SIGMA_YAW_RATE_RPS, 0.0)
-        pf.update(rel, readings, np.full(4, SIGMA_MAG_NT), (k + 1) * 2 * DT_S)
-        errors.append(math.hypot(*(pf.estimate()[:2] - truth)))
+    errors = list(fly_lanes(field_map, pf, truth, np.random.default_rng(seed), FLIGHT_S,
+                            BIAS_V_MPS, BIAS_W_RPS))
     return np.array(errors), pf.odometry_bias_estimate()
 
 
